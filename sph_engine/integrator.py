@@ -1,0 +1,125 @@
+"""Time integration: the symplectic scheme of DualSPHysics (Monaghan 2005; paper section 2.6),
+the variable time step, and the per-step stability check. Element-wise kernels, any dimension.
+
+Fluid particles move; wall particles (DBC) keep their position and velocity and only evolve
+their density, which is clamped at rho0 from below so a wall never pulls fluid in
+(DualSPHysics does the same).
+"""
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .eos import tait_pressure
+from .interaction import FLUID
+
+
+@njit(parallel=True, cache=True)
+def pressure_pass(rho, rho0, b, gamma, p_rho2):
+    """P_i / rho_i^2 for the momentum equation; returns max rho (for the sound speed)."""
+    rmax = 0.0
+    for i in prange(rho.size):
+        r = rho[i]
+        p_rho2[i] = tait_pressure(r, rho0, b, gamma) / (r * r)
+        rmax = max(rmax, r)
+    return rmax
+
+
+@njit(parallel=True, cache=True)
+def step_limits(acc, vel, kind, mu_max, gravity):
+    """max |a + g|^2, max |v|^2 over fluid particles and max mu over all, for the time step."""
+    dim, n = acc.shape
+    a2max = 0.0
+    v2max = 0.0
+    mumax = 0.0
+    for i in prange(n):
+        mumax = max(mumax, mu_max[i])
+        if kind[i] != FLUID:
+            continue
+        a2 = 0.0
+        v2 = 0.0
+        for d in range(dim):
+            a = acc[d, i] + gravity[d]
+            a2 += a * a
+            v2 += vel[d, i] * vel[d, i]
+        a2max = max(a2max, a2)
+        v2max = max(v2max, v2)
+    return a2max, v2max, mumax
+
+
+def time_step(h, cfl, c_max, a2max, v2max, mumax, nu=0.0):
+    """Variable dt (Monaghan & Kos 1999 as in DualSPHysics): the smallest of
+    force limit sqrt(h/|f|max), acoustic+viscous limit h/(c_max + max mu_ij),
+    acoustic+convective limit h/(c_max + |v|max), and (laminar) 0.125 h^2/nu, times CFL.
+    Returns (dt, name of the limit that set it)."""
+    limits = {
+        "force": math.sqrt(h / math.sqrt(a2max)) if a2max > 0.0 else math.inf,
+        "viscous": h / (c_max + mumax),
+        "sound+velocity": h / (c_max + math.sqrt(v2max)),
+    }
+    if nu > 0.0:
+        limits["laminar"] = 0.125 * h * h / nu
+    name = min(limits, key=limits.get)
+    return cfl * limits[name], name
+
+
+@njit(parallel=True, cache=True)
+def predictor(pos, vel, rho, acc, drho, xsph, kind, gravity, rho0, dt, pos_h, vel_h, rho_h):
+    """Symplectic predictor: half step from n to n+1/2."""
+    dim, n = pos.shape
+    half = 0.5 * dt
+    use_xsph = xsph.shape[1] == n
+    for i in prange(n):
+        if kind[i] == FLUID:
+            for d in range(dim):
+                v = vel[d, i]
+                u = v + xsph[d, i] if use_xsph else v
+                pos_h[d, i] = pos[d, i] + half * u
+                vel_h[d, i] = v + half * (acc[d, i] + gravity[d])
+            rho_h[i] = rho[i] + half * drho[i]
+        else:
+            for d in range(dim):
+                pos_h[d, i] = pos[d, i]
+                vel_h[d, i] = vel[d, i]
+            rho_h[i] = max(rho[i] + half * drho[i], rho0)
+
+
+@njit(parallel=True, cache=True)
+def corrector(pos, vel, rho, acc, drho, xsph, rho_h, kind, gravity, rho0, dt):
+    """Symplectic corrector, in place: v, rho, x from n to n+1 with the n+1/2 rates.
+    rho^{n+1} = rho^n (2 - eps)/(2 + eps), eps = -(drho/rho)^{n+1/2} dt (DualSPHysics)."""
+    dim, n = pos.shape
+    use_xsph = xsph.shape[1] == n
+    for i in prange(n):
+        eps = -drho[i] / rho_h[i] * dt
+        r = rho[i] * (2.0 - eps) / (2.0 + eps)
+        if kind[i] == FLUID:
+            rho[i] = r
+            for d in range(dim):
+                v0 = vel[d, i]
+                v1 = v0 + dt * (acc[d, i] + gravity[d])
+                dx = 0.5 * (v0 + v1)
+                if use_xsph:
+                    dx += xsph[d, i]
+                pos[d, i] += dt * dx
+                vel[d, i] = v1
+        else:
+            rho[i] = max(r, rho0)
+
+
+@njit(parallel=True, cache=True)
+def count_bad(pos, vel, rho, kind, rho_lo, rho_hi, lo, hi):
+    """Number of particles failing the stability check (non-finite, fluid density outside
+    [rho_lo, rho_hi], or outside the domain box [lo, hi])."""
+    dim, n = pos.shape
+    bad = 0
+    for i in prange(n):
+        ok = np.isfinite(rho[i])
+        for d in range(dim):
+            x = pos[d, i]
+            ok = ok and np.isfinite(x) and np.isfinite(vel[d, i]) and lo[d] <= x <= hi[d]
+        if kind[i] == FLUID:
+            ok = ok and rho_lo <= rho[i] <= rho_hi
+        if not ok:
+            bad += 1
+    return bad

@@ -1,0 +1,167 @@
+"""The one neighbour loop that applies the pair terms a scene enabled.
+
+`make_interaction(scheme)` builds, once per distinct `Scheme` (cached), a jitted loop over
+particles i (prange) and their neighbours j. The scheme's choices are closure constants: a
+term that is off is removed from the machine code by the compiler, not skipped at run time.
+Floats that change with resolution (h, c0, ...) are run-time arguments in `prm`, so every
+resolution reuses one compiled loop.
+
+Outputs per particle: acc (dim, N) [m/s^2, without gravity], drho (N,) [kg/m^3/s],
+xsph (dim, N) [m/s] (zero-sized when XSPH is off), mu_max (N,) [m/s] for the viscous time
+step. Wall particles (kind WALL) get only drho, from fluid neighbours (dynamic boundary
+particles, Crespo et al. 2007).
+"""
+import functools
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import kernel_wf
+from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
+                    hydrostatic_drho, laminar_viscosity, pressure_coefficient, xsph_coefficient)
+
+FLUID, WALL = 0, 1
+
+# continuity forms, density diffusion, viscosity, neighbour search: names -> ids
+CONTINUITY = {"mass": 0, "volume": 1}  # paper eq. 17, eq. 19
+DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
+VISCOSITY = {"artificial": 0, "laminar": 1}
+NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
+
+# indices into the float parameter vector prm
+P_H, P_INV_H, P_ALPHA_K, P_SUPPORT2, P_ETA2, P_C0, P_RHO0, P_VISC, P_DELTA_H_C0, P_XSPH, \
+    P_GX, P_GY, P_GZ = range(13)
+N_PRM = 13
+
+
+class Scheme(NamedTuple):
+    """Compile-time choices of the interaction loop (hashable; ids, not names)."""
+    dim: int
+    kernel: int
+    continuity: int = 0
+    diffusion: int = 2
+    viscosity: int = 0
+    xsph: bool = False
+    neighbours: int = 0
+
+
+def make_prm(h, alpha_kernel, support, c0, rho0, visc, delta, xsph_eps, gravity):
+    """The run-time float parameters of the loop, in the P_* order. gravity has dim entries."""
+    g = np.zeros(3)
+    g[:len(gravity)] = gravity
+    prm = np.zeros(N_PRM)
+    prm[P_H], prm[P_INV_H], prm[P_ALPHA_K] = h, 1.0 / h, alpha_kernel
+    prm[P_SUPPORT2], prm[P_ETA2] = (support * h) ** 2, 0.01 * h * h
+    prm[P_C0], prm[P_RHO0], prm[P_VISC] = c0, rho0, visc
+    prm[P_DELTA_H_C0], prm[P_XSPH] = delta * h * c0, xsph_eps
+    prm[P_GX], prm[P_GY], prm[P_GZ] = g
+    return prm
+
+
+@functools.lru_cache(maxsize=None)
+def make_interaction(scheme: Scheme):
+    DIM = scheme.dim
+    KERNEL = scheme.kernel
+    EQ19 = scheme.continuity == 1
+    DIFF = scheme.diffusion
+    LAMINAR = scheme.viscosity == 1
+    XSPH = scheme.xsph
+    ALL_PAIRS = scheme.neighbours == 1
+    # index ranges per particle: one (all-pairs) or 3^(dim-1) rows of 3 cells (cell list)
+    NRANGE = 1 if ALL_PAIRS else 3 ** (DIM - 1)
+
+    @njit(parallel=True, cache=True)
+    def interact(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, ncell, prm,
+                 acc, drho, xsph, mu_max):
+        n = rho.size
+        h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
+        support2, eta2, c0, rho0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0], prm[P_RHO0]
+        visc, delta_h_c0, eps = prm[P_VISC], prm[P_DELTA_H_C0], prm[P_XSPH]
+        gx, gy, gz = prm[P_GX], prm[P_GY], prm[P_GZ]
+        nx, ny = ncell[0], ncell[1]
+        for i in prange(n):
+            ki = kind[i]
+            fluid_i = ki == FLUID
+            xi0, xi1 = pos[0, i], pos[1, i]
+            vi0, vi1 = vel[0, i], vel[1, i]
+            xi2 = pos[2, i] if DIM == 3 else 0.0
+            vi2 = vel[2, i] if DIM == 3 else 0.0
+            rho_i, pr_i = rho[i], p_rho2[i]
+            c = cell[i]
+            cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
+            a0 = a1 = a2 = 0.0
+            dr = 0.0
+            s0 = s1 = s2 = 0.0
+            mu_i = 0.0
+            for r in range(NRANGE):
+                if ALL_PAIRS:
+                    j0, j1 = 0, n
+                else:
+                    yy = cy + r % 3 - 1
+                    zz = cz + r // 3 - 1 if DIM == 3 else cz
+                    if yy < 0 or yy >= ny or zz < 0 or zz >= ncell[2]:
+                        continue
+                    row = nx * (yy + ny * zz)
+                    j0 = cell_start[row + max(cx - 1, 0)]
+                    j1 = cell_start[row + min(cx + 1, nx - 1) + 1]
+                for j in range(j0, j1):
+                    r0 = xi0 - pos[0, j]
+                    r1 = xi1 - pos[1, j]
+                    r2_ = xi2 - pos[2, j] if DIM == 3 else 0.0
+                    rr2 = r0 * r0 + r1 * r1 + r2_ * r2_
+                    if rr2 >= support2 or rr2 < 1e-24:
+                        continue
+                    fluid_j = kind[j] == FLUID
+                    if not (fluid_i or fluid_j):
+                        continue
+                    w, f = kernel_wf(KERNEL, rr2, inv_h, alpha_k)
+                    u0 = vi0 - vel[0, j]
+                    u1 = vi1 - vel[1, j]
+                    u2 = vi2 - vel[2, j] if DIM == 3 else 0.0
+                    vdotx = u0 * r0 + u1 * r1 + u2 * r2_
+                    m_j, rho_j = mass[j], rho[j]
+                    if EQ19:
+                        dr += continuity_volume(rho_i, m_j, rho_j, f * vdotx)
+                    else:
+                        dr += continuity_mass(m_j, f * vdotx)
+                    if not fluid_i:
+                        continue
+                    if DIFF != 0 and fluid_j:
+                        drho_ji = rho_j - rho_i
+                        if DIFF == 2:
+                            drho_ji -= hydrostatic_drho(rho0, c0, gx * r0 + gy * r1 + gz * r2_)
+                        dr += density_diffusion(delta_h_c0, drho_ji, m_j, rho_j, f, rr2, eta2)
+                    cp = pressure_coefficient(m_j, pr_i, p_rho2[j])
+                    if not LAMINAR:
+                        pi_ij, mu = artificial_viscosity(visc, c0, h, vdotx, rr2, eta2,
+                                                         0.5 * (rho_i + rho_j))
+                        cp -= m_j * pi_ij
+                        if mu < 0.0:
+                            mu_i = max(mu_i, -mu)
+                    a0 += cp * f * r0
+                    a1 += cp * f * r1
+                    a2 += cp * f * r2_
+                    if LAMINAR:
+                        k = laminar_viscosity(visc, m_j, rho_i, rho_j, f, rr2, eta2)
+                        a0 += k * u0
+                        a1 += k * u1
+                        a2 += k * u2
+                    if XSPH and fluid_j:
+                        k = xsph_coefficient(eps, m_j, rho_i, rho_j, w)
+                        s0 -= k * u0
+                        s1 -= k * u1
+                        s2 -= k * u2
+            acc[0, i] = a0
+            acc[1, i] = a1
+            if DIM == 3:
+                acc[2, i] = a2
+            drho[i] = dr
+            mu_max[i] = mu_i
+            if XSPH:
+                xsph[0, i] = s0
+                xsph[1, i] = s1
+                if DIM == 3:
+                    xsph[2, i] = s2
+
+    return interact

@@ -1,0 +1,254 @@
+"""The SPH time loop: sort by cell, EOS, interaction, symplectic predictor/corrector, variable
+dt, stability guard. Plain functions over the `Particles` arrays and a few work buffers.
+
+    opts = SPHOptions(dim=2, dp=0.02, c0=44.0, ...)
+    run = prepare(particles, opts, domain_lo, domain_hi)
+    advance(run, t_end, on_output=..., output_dt=...)
+"""
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, NamedTuple, Optional
+
+import numpy as np
+
+from . import kernels
+from .eos import tait_b
+from .integrator import corrector, count_bad, predictor, pressure_pass, step_limits, time_step
+from .interaction import (CONTINUITY, DIFFUSION, FLUID, NEIGHBOURS, VISCOSITY, Scheme,
+                          make_interaction, make_prm)
+from .neighbours import Grid, cell_index, counting_sort, gather, gather_rows, make_grid
+from .particles import Particles
+
+
+@dataclass(frozen=True)
+class SPHOptions:
+    """Numerical options of the fluid solver (SI units). Kernels receive numbers, never this."""
+    dim: int
+    dp: float                       # particle spacing [m]
+    c0: float                       # reference speed of sound [m/s]
+    kernel: str = "wendland"
+    h_factor: float = 1.3           # h = h_factor * dp
+    rho0: float = 1000.0            # [kg/m^3]
+    gamma: float = 7.0              # Tait exponent, paper eq. 36
+    continuity: str = "mass"        # "mass" (eq. 17) or "volume" (eq. 19)
+    density_diffusion: str = "fourtakas"  # "none", "molteni", "fourtakas"
+    delta: float = 0.1              # delta-SPH coefficient
+    viscosity: str = "artificial"   # "artificial" (eq. 30) or "laminar" (eqs. 31-32)
+    alpha: float = 0.01             # Monaghan artificial viscosity coefficient
+    nu: float = 1.0e-6              # kinematic viscosity for "laminar" [m^2/s]
+    xsph: float = 0.0               # XSPH epsilon, eq. 38; 0 = off
+    neighbours: str = "cell-list"   # "cell-list" or "all-pairs" (reference)
+    cfl: float = 0.2
+    dt_min: Optional[float] = None  # floor [s]; default 1e-3 of the initial acoustic step
+    dt_fixed: Optional[float] = None  # force a constant dt [s] (stress tests)
+    gravity: tuple = (0.0, -9.81)   # [m/s^2], dim entries
+    rho_bounds: tuple = (0.5, 2.0)  # stability guard, in units of rho0
+
+    @property
+    def h(self) -> float:
+        return self.h_factor * self.dp
+
+    @property
+    def kernel_id(self) -> int:
+        return kernels.KERNELS[self.kernel]
+
+    def scheme(self) -> Scheme:
+        return Scheme(dim=self.dim, kernel=self.kernel_id,
+                      continuity=CONTINUITY[self.continuity],
+                      diffusion=DIFFUSION[self.density_diffusion],
+                      viscosity=VISCOSITY[self.viscosity], xsph=self.xsph > 0.0,
+                      neighbours=NEIGHBOURS[self.neighbours])
+
+
+class StabilityError(RuntimeError):
+    """The run became unphysical; the message names step, time, particle and likely cause."""
+
+
+class Work(NamedTuple):
+    """Scratch arrays of one run (allocated once)."""
+    pos_h: np.ndarray
+    vel_h: np.ndarray
+    rho_h: np.ndarray
+    acc: np.ndarray
+    drho: np.ndarray
+    xsph: np.ndarray     # (dim, N) if XSPH is on, else (dim, 0)
+    mu_max: np.ndarray
+    p_rho2: np.ndarray
+    cell: np.ndarray
+    cell_tmp: np.ndarray
+    perm: np.ndarray
+    cell_start: np.ndarray
+    mass_tmp: np.ndarray
+    kind_tmp: np.ndarray
+    pid_tmp: np.ndarray
+
+
+@dataclass
+class Run:
+    """A run in progress: particles, options, grid, and counters."""
+    p: Particles
+    opts: SPHOptions
+    grid: Grid
+    lo: np.ndarray
+    hi: np.ndarray
+    work: Work
+    prm: np.ndarray
+    gravity: np.ndarray
+    interact: Callable
+    b: float
+    t: float = 0.0
+    step: int = 0
+    dt: float = 0.0
+    dt_limit: str = ""
+    dt_min: float = 0.0
+    wall_s: float = 0.0
+    mass0: float = 0.0
+    stats: dict = field(default_factory=dict)
+
+
+def prepare(p: Particles, opts: SPHOptions, lo, hi) -> Run:
+    """Set up a run on the domain box [lo, hi] (particles outside it stop the run)."""
+    n, dim = p.n, p.dim
+    if dim != opts.dim or len(opts.gravity) != dim:
+        raise ValueError(f"particles are {dim}D but options say dim={opts.dim}, "
+                         f"gravity={opts.gravity}")
+    kid = opts.kernel_id
+    support = kernels.support_factor(kid)
+    grid = make_grid(lo, hi, support * opts.h)
+    work = Work(
+        pos_h=np.empty_like(p.pos), vel_h=np.empty_like(p.vel), rho_h=np.empty(n),
+        acc=np.zeros((dim, n)), drho=np.zeros(n),
+        xsph=np.zeros((dim, n if opts.xsph > 0 else 0)), mu_max=np.zeros(n),
+        p_rho2=np.empty(n), cell=np.empty(n, np.int64), cell_tmp=np.empty(n, np.int64),
+        perm=np.empty(n, np.int64), cell_start=np.zeros(grid.ncells + 1, np.int64),
+        mass_tmp=np.empty(n), kind_tmp=np.empty(n, np.int8), pid_tmp=np.empty(n, np.int32))
+    visc = opts.nu if opts.viscosity == "laminar" else opts.alpha
+    prm = make_prm(opts.h, kernels.normalisation(kid, dim, opts.h), support, opts.c0,
+                   opts.rho0, visc, opts.delta, opts.xsph, opts.gravity)
+    dt_ac = opts.cfl * opts.h / opts.c0
+    run = Run(p=p, opts=opts, grid=grid, lo=np.asarray(lo, float), hi=np.asarray(hi, float),
+              work=work, prm=prm, gravity=np.asarray(opts.gravity, float),
+              interact=make_interaction(opts.scheme()), b=tait_b(opts.rho0, opts.c0, opts.gamma),
+              dt_min=opts.dt_min if opts.dt_min is not None else 1e-3 * dt_ac,
+              mass0=float(p.mass.sum()))
+    check(run)
+    return run
+
+
+def sort_by_cell(run: Run) -> None:
+    """Re-sort every particle array by cell (counting sort) and rebuild cell_start."""
+    p, w, g = run.p, run.work, run.grid
+    cell_index(p.pos, g.origin, 1.0 / g.cell, g.ncell, w.cell_tmp)
+    counting_sort(w.cell_tmp, g.ncells, w.perm, w.cell_start)
+    gather(w.cell_tmp, w.perm, w.cell)
+    gather_rows(p.pos, w.perm, w.pos_h)
+    gather_rows(p.vel, w.perm, w.vel_h)
+    gather(p.rho, w.perm, w.rho_h)
+    gather(p.mass, w.perm, w.mass_tmp)
+    gather(p.kind, w.perm, w.kind_tmp)
+    gather(p.pid, w.perm, w.pid_tmp)
+    # swap the sorted copies in: the old arrays become the scratch buffers
+    run.p = Particles(pos=w.pos_h, vel=w.vel_h, rho=w.rho_h, mass=w.mass_tmp, kind=w.kind_tmp,
+                      pid=w.pid_tmp)
+    run.work = w._replace(pos_h=p.pos, vel_h=p.vel, rho_h=p.rho, mass_tmp=p.mass,
+                          kind_tmp=p.kind, pid_tmp=p.pid)
+
+
+def forces(run: Run, pos, vel, rho) -> float:
+    """EOS then the interaction loop at (pos, vel, rho); returns the max sound speed."""
+    o, w, p, g = run.opts, run.work, run.p, run.grid
+    rmax = pressure_pass(rho, o.rho0, run.b, o.gamma, w.p_rho2)
+    run.interact(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.cell, w.cell_start, g.ncell,
+                 run.prm, w.acc, w.drho, w.xsph, w.mu_max)
+    return o.c0 * (rmax / o.rho0) ** (0.5 * (o.gamma - 1.0))
+
+
+def step(run: Run) -> float:
+    """Advance one symplectic step; returns dt."""
+    o = run.opts
+    sort_by_cell(run)
+    p, w = run.p, run.work
+    c_max = forces(run, p.pos, p.vel, p.rho)
+    a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)
+    if o.dt_fixed is not None:
+        dt, run.dt_limit = o.dt_fixed, "fixed"
+    else:
+        dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu,
+                                     o.nu if o.viscosity == "laminar" else 0.0)
+        if not dt >= run.dt_min:
+            raise StabilityError(
+                f"step {run.step}, t = {run.t:.6g} s: time step {dt:.3e} s fell below the "
+                f"floor {run.dt_min:.3e} s (set by the {run.dt_limit} limit; max |a| = "
+                f"{math.sqrt(a2):.3g} m/s^2, max |v| = {math.sqrt(v2):.3g} m/s). Likely cause: "
+                f"particles colliding or a wall being penetrated; try a smaller cfl, more wall "
+                f"layers or a larger c0.")
+    predictor(p.pos, p.vel, p.rho, w.acc, w.drho, w.xsph, p.kind, run.gravity, o.rho0, dt,
+              w.pos_h, w.vel_h, w.rho_h)
+    forces(run, w.pos_h, w.vel_h, w.rho_h)
+    corrector(p.pos, p.vel, p.rho, w.acc, w.drho, w.xsph, w.rho_h, p.kind, run.gravity,
+              o.rho0, dt)
+    run.t += dt
+    run.step += 1
+    run.dt = dt
+    check(run)
+    return dt
+
+
+def check(run: Run) -> None:
+    """Stability guard: stop with a diagnostic naming step, particle and likely cause."""
+    o, p = run.opts, run.p
+    lo_r, hi_r = o.rho_bounds[0] * o.rho0, o.rho_bounds[1] * o.rho0
+    if count_bad(p.pos, p.vel, p.rho, p.kind, lo_r, hi_r, run.lo, run.hi) == 0:
+        return
+    finite = np.isfinite(p.rho) & np.all(np.isfinite(p.pos), 0) & np.all(np.isfinite(p.vel), 0)
+    where = f"step {run.step}, t = {run.t:.6g} s (dt = {run.dt:.3e} s, set by {run.dt_limit})"
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise StabilityError(
+            f"{where}: particle {p.pid[i]} ({_kind(p.kind[i])}) is NaN/inf. Likely cause: the "
+            f"time step is too large for the forces (lower cfl, or do not force dt) or c0 is "
+            f"too low for the flow speeds.")
+    fluid = p.kind == FLUID
+    rel = np.where(fluid, p.rho / o.rho0, 1.0)
+    outside = np.any((p.pos < run.lo[:, None]) | (p.pos > run.hi[:, None]), axis=0)
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        raise StabilityError(
+            f"{where}: {int(outside.sum())} particle(s) left the domain, first {p.pid[i]} at "
+            f"{np.array2string(p.pos[:, i], precision=4)} m, speed "
+            f"{np.linalg.norm(p.vel[:, i]):.3g} m/s. Likely cause: leakage through a wall "
+            f"(use more wall layers or a smaller dp) or a splash above the domain top.")
+    i = int(np.argmax(np.abs(np.log(rel))))
+    raise StabilityError(
+        f"{where}: fluid particle {p.pid[i]} has density {p.rho[i]:.1f} kg/m^3 = "
+        f"{rel[i]:.3f} rho0, outside [{o.rho_bounds[0]}, {o.rho_bounds[1]}] rho0. Likely cause: "
+        f"{'compression beyond weak compressibility (c0 too low for the impact speed)' if rel[i] > 1 else 'tension/cavitation (a particle pulled away from a wall or free surface; try density diffusion)'}.")
+
+
+def _kind(k) -> str:
+    return "fluid" if k == FLUID else "wall"
+
+
+def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
+            on_output: Optional[Callable[[Run], None]] = None,
+            progress: Optional[Callable[[Run], None]] = None, max_steps: Optional[int] = None):
+    """Step until t_end (or max_steps). Calls on_output at t = 0, every output_dt and at the end;
+    progress about once a second."""
+    next_out = run.t
+    last_progress = time.perf_counter()
+    steps0 = run.step
+    while run.t < t_end - 1e-12 and (max_steps is None or run.step - steps0 < max_steps):
+        if on_output is not None and output_dt and run.t >= next_out - 1e-12:
+            on_output(run)
+            next_out += output_dt
+        t0 = time.perf_counter()
+        step(run)
+        run.wall_s += time.perf_counter() - t0
+        if progress is not None and t0 - last_progress > 1.0:
+            progress(run)
+            last_progress = t0
+    if on_output is not None:
+        on_output(run)
+    return run
+

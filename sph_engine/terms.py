@@ -1,0 +1,83 @@
+"""Pair terms of the WCSPH equations: one small function per term, of pair quantities only.
+
+Conventions: x_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = F x_ij (F <= 0, see kernels.py),
+so x_ij . grad_i W_ij = F r2 and v_ij . grad_i W_ij = F (v_ij . x_ij). eta2 = 0.01 h^2 keeps
+1/r2 finite. Equation numbers are those of Woodgate et al., ERF 2013 ("paper").
+"""
+from numba import njit
+
+
+@njit(cache=True)
+def continuity_mass(m_j, vdotgrad):
+    """drho_i/dt contribution, paper eq. 17: m_j v_ij . grad_i W_ij."""
+    return m_j * vdotgrad
+
+
+@njit(cache=True)
+def continuity_volume(rho_i, m_j, rho_j, vdotgrad):
+    """drho_i/dt contribution, paper eq. 19: rho_i (m_j / rho_j) v_ij . grad_i W_ij."""
+    return rho_i * m_j / rho_j * vdotgrad
+
+
+@njit(cache=True)
+def hydrostatic_drho(rho0, c0, g_dot_xij):
+    """rho^H_j - rho^H_i of a hydrostatic column (Fourtakas et al. 2019), linearised in dz.
+
+    Tait: rho^H(z) = rho0 [1 + rho0 g (H-z)/B]^(1/gamma), so to first order
+    rho^H_j - rho^H_i = rho0 (g . (x_j - x_i)) / c0^2 = -rho0 (g . x_ij) / c0^2; the quadratic
+    term is (rho0 g 2h / B)^2 relative, below 1e-6 for any scene we run.
+    """
+    return -rho0 * g_dot_xij / (c0 * c0)
+
+
+@njit(cache=True)
+def density_diffusion(delta_h_c0, drho_ji, m_j, rho_j, F, r2, eta2):
+    """delta-SPH density diffusion, Molteni & Colagrossi 2009:
+    delta h c0 sum_j psi_ij . grad_i W_ij m_j/rho_j with psi_ij = 2 (rho_j - rho_i) x_ji / (r2 + eta2).
+
+    `drho_ji` is rho_j - rho_i (Molteni-Colagrossi) or rho_j - rho_i - (rho^H_j - rho^H_i)
+    (Fourtakas et al. 2019), which removes the hydrostatic part so a still tank stays still.
+    """
+    return -2.0 * delta_h_c0 * drho_ji * F * r2 / (r2 + eta2) * m_j / rho_j
+
+
+@njit(cache=True)
+def pressure_coefficient(m_j, p_rho2_i, p_rho2_j):
+    """Momentum, paper eq. 29 (pressure part): dv_i/dt += -m_j (P_i/rho_i^2 + P_j/rho_j^2) grad_i W_ij.
+
+    Returned as the scalar c with dv_i/dt += c F x_ij.
+    """
+    return -m_j * (p_rho2_i + p_rho2_j)
+
+
+@njit(cache=True)
+def artificial_viscosity(alpha, c0, h, vdotx, r2, eta2, rho_bar):
+    """Monaghan 1992 artificial viscosity Pi_ij, paper eq. 30, and mu_ij for the time step.
+
+    Pi_ij = -alpha c mu_ij / rho_bar for approaching pairs (v_ij . x_ij < 0), zero otherwise,
+    with mu_ij = h v_ij . x_ij / (r2 + eta2). c is the reference sound speed c0, as in
+    DualSPHysics 5. Momentum gets -m_j Pi_ij grad_i W_ij.
+    """
+    mu = h * vdotx / (r2 + eta2)
+    if vdotx < 0.0:
+        return -alpha * c0 * mu / rho_bar, mu
+    return 0.0, mu
+
+
+@njit(cache=True)
+def laminar_viscosity(nu0, m_j, rho_i, rho_j, F, r2, eta2):
+    """Laminar viscosity, paper eqs. 31-32 (Lo & Shao 2002):
+    dv_i/dt += m_j 4 nu0 (x_ij . grad_i W_ij) / ((rho_i + rho_j)(r2 + eta2)) v_ij.
+
+    Returned as the scalar k with dv_i/dt += k v_ij (k <= 0: it damps relative motion).
+    """
+    return 4.0 * nu0 * m_j * F * r2 / ((rho_i + rho_j) * (r2 + eta2))
+
+
+@njit(cache=True)
+def xsph_coefficient(eps, m_j, rho_i, rho_j, w):
+    """XSPH, paper eq. 38 (Monaghan 1989): dx_i/dt = v_i + eps sum_j m_j/rho_bar_ij W_ij v_ji.
+
+    Returned as the scalar k with the correction += k v_ji.
+    """
+    return eps * m_j * w / (0.5 * (rho_i + rho_j))
