@@ -102,7 +102,8 @@ class Run:
     dt: float = 0.0
     dt_limit: str = ""
     dt_min: float = 0.0
-    wall_s: float = 0.0
+    wall_s: float = 0.0      # seconds spent stepping ...
+    wall_steps: int = 0      # ... over this many steps
     mass0: float = 0.0
     stats: dict = field(default_factory=dict)
 
@@ -245,6 +246,7 @@ def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
         t0 = time.perf_counter()
         step(run)
         run.wall_s += time.perf_counter() - t0
+        run.wall_steps += 1
         if progress is not None and t0 - last_progress > 1.0:
             progress(run)
             last_progress = t0

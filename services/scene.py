@@ -1,0 +1,320 @@
+"""Scene files: TOML -> typed, frozen configs, validated before any work starts.
+
+A scene names its tank, fluid blocks, boundary lattice, SPH options and run time, in SI units.
+Every error names the file, the key path and the reason. Built-in scenes live in
+`services/scenes/*.toml`; `load_scene` takes a built-in name or a path.
+
+    [tank]      size = [L, H] (2D) or [Lx, Ly, H] (3D); the vertical axis is the last one
+    [[fluid]]   min = [...], max = [...]        (one table per block)
+    [boundary]  lattice = "single" | "double" | "support", fill = "exact" | "paper"
+    [sph]       dp, kernel, h_factor, c0 or speed_max, ... (see SPHOptions)
+    [time]      end, output_every
+"""
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Optional
+
+from sph_engine import kernels
+from sph_engine.interaction import CONTINUITY, DIFFUSION, NEIGHBOURS, VISCOSITY
+from sph_engine.particles import FILLS, count_estimate
+from sph_engine.solver import SPHOptions
+
+LATTICES = ("single", "double", "support")  # paper section 3.1.3 type 1, type 2; or fill 2h
+BYTES_PER_PARTICLE = {2: 260, 3: 330}  # measured peak of the solver's arrays, with headroom
+
+
+class SceneError(ValueError):
+    """A scene that cannot run; the message names the file, key path and reason."""
+
+
+@dataclass(frozen=True)
+class FluidBlock:
+    min: tuple
+    max: tuple
+
+
+@dataclass(frozen=True)
+class Boundary:
+    lattice: str = "support"
+    fill: str = "exact"
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    end: float = 1.0
+    output_every: float = 0.01
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    description: str
+    tank_size: tuple
+    fluid: tuple
+    boundary: Boundary
+    sph: SPHOptions
+    time: TimeConfig
+    domain_top: float  # [m] the domain extends from below the floor to this height
+    source: str = ""
+
+    @property
+    def dim(self) -> int:
+        return len(self.tank_size)
+
+    @property
+    def wall_layers(self) -> int:
+        return wall_layers(self.boundary.lattice, self.sph)
+
+    def domain(self):
+        """(lo, hi) of the box the particles must stay in: the walls plus one dp, up to domain_top."""
+        pad = (self.wall_layers + 1) * self.sph.dp
+        lo = [-pad] * self.dim
+        hi = [s + pad for s in self.tank_size]
+        hi[-1] = self.domain_top
+        return lo, hi
+
+    def particle_estimate(self) -> int:
+        return count_estimate(self.tank_size, [(b.min, b.max) for b in self.fluid],
+                              self.sph.dp, self.wall_layers)
+
+
+def wall_layers(lattice: str, sph: SPHOptions) -> int:
+    if lattice == "single":
+        return 1
+    if lattice == "double":
+        return 2
+    return int(math.ceil(kernels.support_factor(sph.kernel_id) * sph.h / sph.dp - 1e-9))
+
+
+# --- schema: key -> (type, choices or None); the key path names errors -------------------
+_SPH_KEYS = {
+    "dp": (float, None), "kernel": (str, tuple(kernels.KERNELS)), "h_factor": (float, None),
+    "rho0": (float, None), "gamma": (float, None), "c0": (float, None),
+    "speed_max": (float, None), "continuity": (str, tuple(CONTINUITY)),
+    "density_diffusion": (str, tuple(DIFFUSION)), "delta": (float, None),
+    "viscosity": (str, tuple(VISCOSITY)), "alpha": (float, None), "nu": (float, None),
+    "xsph": (float, None), "neighbours": (str, tuple(NEIGHBOURS)), "cfl": (float, None),
+    "dt_min": (float, None), "dt_fixed": (float, None),
+}
+_POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
+             "end", "output_every", "nu"}
+_NON_NEGATIVE = {"delta", "alpha", "xsph"}
+_TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
+             "domain_top"}
+
+
+def _err(src, path, msg):
+    return SceneError(f"{src}: {path}: {msg}")
+
+
+def _check_keys(src, path, table, known):
+    if not isinstance(table, dict):
+        raise _err(src, path, f"expected a table, got {type(table).__name__}")
+    for k in table:
+        if k not in known:
+            raise _err(src, f"{path}.{k}" if path else k,
+                       f"unknown key (known: {', '.join(sorted(known))})")
+
+
+def _scalar(src, path, value, typ, choices=None):
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _err(src, path, f"expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise _err(src, path, f"must be finite, got {value!r}")
+        key = path.rsplit(".", 1)[-1]
+        if key in _POSITIVE and value <= 0.0:
+            raise _err(src, path, f"must be positive, got {value!r}")
+        if key in _NON_NEGATIVE and value < 0.0:
+            raise _err(src, path, f"must be >= 0, got {value!r}")
+        return value
+    if not isinstance(value, str):
+        raise _err(src, path, f"expected a string, got {value!r}")
+    if choices is not None and value not in choices:
+        raise _err(src, path, f"{value!r} is not one of {', '.join(choices)}")
+    return value
+
+
+def _vector(src, path, value, dim=None):
+    if not isinstance(value, list) or not value:
+        raise _err(src, path, f"expected a list of numbers, got {value!r}")
+    out = tuple(_scalar(src, f"{path}[{i}]", v, float) for i, v in enumerate(value))
+    if dim is not None and len(out) != dim:
+        raise _err(src, path, f"expected {dim} entries (the tank is {dim}D), got {len(out)}")
+    return out
+
+
+def parse_scene(data: dict, src: str = "<scene>") -> Scene:
+    """Validate a parsed TOML dict and resolve defaults. Raises SceneError."""
+    _check_keys(src, "", data, _TOP_KEYS)
+    for req in ("tank", "fluid", "sph"):
+        if req not in data:
+            raise _err(src, req, "missing (required)")
+    _check_keys(src, "tank", data["tank"], {"size"})
+    if "size" not in data["tank"]:
+        raise _err(src, "tank.size", "missing (required)")
+    size = _vector(src, "tank.size", data["tank"]["size"])
+    dim = len(size)
+    if dim not in (2, 3):
+        raise _err(src, "tank.size", f"expected 2 or 3 entries, got {dim}")
+    for i, s in enumerate(size):
+        if s <= 0:
+            raise _err(src, f"tank.size[{i}]", f"must be positive, got {s}")
+
+    blocks = data["fluid"]
+    if not isinstance(blocks, list):
+        raise _err(src, "fluid", "expected an array of tables ([[fluid]])")
+    fluid = []
+    for i, b in enumerate(blocks):
+        path = f"fluid[{i}]"
+        _check_keys(src, path, b, {"min", "max"})
+        for k in ("min", "max"):
+            if k not in b:
+                raise _err(src, f"{path}.{k}", "missing (required)")
+        lo, hi = _vector(src, f"{path}.min", b["min"], dim), _vector(src, f"{path}.max", b["max"], dim)
+        for d in range(dim):
+            if not lo[d] < hi[d]:
+                raise _err(src, f"{path}", f"min[{d}] = {lo[d]} must be below max[{d}] = {hi[d]}")
+            if lo[d] < -1e-12 or hi[d] > size[d] + 1e-12:
+                raise _err(src, f"{path}", f"fluid outside the tank along axis {d}: "
+                           f"[{lo[d]}, {hi[d]}] not within [0, {size[d]}]")
+        fluid.append(FluidBlock(lo, hi))
+
+    bnd = data.get("boundary", {})
+    _check_keys(src, "boundary", bnd, {"lattice", "fill"})
+    boundary = Boundary(
+        lattice=_scalar(src, "boundary.lattice", bnd.get("lattice", "support"), str, LATTICES),
+        fill=_scalar(src, "boundary.fill", bnd.get("fill", "exact"), str, FILLS))
+
+    tm = data.get("time", {})
+    _check_keys(src, "time", tm, {"end", "output_every"})
+    time_cfg = TimeConfig(**{k: _scalar(src, f"time.{k}", v, float) for k, v in tm.items()})
+
+    g_default = [0.0] * (dim - 1) + [-9.81]
+    gravity = _vector(src, "gravity", data.get("gravity", g_default), dim)
+
+    sph_in = data["sph"]
+    _check_keys(src, "sph", sph_in, set(_SPH_KEYS))
+    if "dp" not in sph_in:
+        raise _err(src, "sph.dp", "missing (required)")
+    sph = {k: _scalar(src, f"sph.{k}", v, *_SPH_KEYS[k]) for k, v in sph_in.items()}
+    top = max((b.max[-1] for b in fluid), default=size[-1])
+    g_mag = math.sqrt(sum(x * x for x in gravity))
+    # default c0: 10x the largest expected speed, the free-fall speed from the highest fluid
+    speed_max = sph.pop("speed_max", math.sqrt(2.0 * g_mag * top) if g_mag > 0 else 1.0)
+    sph.setdefault("c0", 10.0 * speed_max)
+    try:
+        opts = SPHOptions(dim=dim, gravity=gravity, **sph)
+    except TypeError as e:  # pragma: no cover - the key check above catches these
+        raise _err(src, "sph", str(e)) from None
+
+    domain_top = _scalar(src, "domain_top", data.get("domain_top", 2.0 * size[-1]), float)
+    if domain_top < size[-1]:
+        raise _err(src, "domain_top", f"must be at least the tank height {size[-1]}")
+    scene = Scene(name=_scalar(src, "name", data.get("name", Path(src).stem), str),
+                  description=_scalar(src, "description", data.get("description", ""), str),
+                  tank_size=size, fluid=tuple(fluid), boundary=boundary, sph=opts,
+                  time=time_cfg, domain_top=domain_top, source=src)
+    check_memory(scene)
+    return scene
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new run (MemAvailable, else physical memory)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def check_memory(scene: Scene) -> None:
+    n = scene.particle_estimate()
+    need = n * BYTES_PER_PARTICLE[scene.dim]
+    have = available_memory()
+    if need > 0.8 * have:
+        raise SceneError(
+            f"{scene.source}: sph.dp: dp = {scene.sph.dp} m gives about {n:,} particles, needing "
+            f"~{need / 2**30:.1f} GiB; only {have / 2**30:.1f} GiB is available. Use a larger dp.")
+
+
+def builtin_scenes() -> dict:
+    """name -> path of the scenes shipped in the package."""
+    root = resources.files("services") / "scenes"
+    return {Path(str(p)).stem: Path(str(p)) for p in root.iterdir() if str(p).endswith(".toml")}
+
+
+def load_scene(name_or_path: str, overrides: Optional[dict] = None) -> Scene:
+    """A built-in scene by name, or a TOML file by path. `overrides` maps "table.key" to a value
+    (e.g. {"sph.dp": 0.01}) and is validated like the file."""
+    builtin = builtin_scenes()
+    path = builtin.get(name_or_path) or Path(name_or_path)
+    if not path.is_file():
+        raise SceneError(f"{name_or_path}: no such scene file or built-in scene "
+                         f"(built-in: {', '.join(sorted(builtin))})")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: not valid TOML: {e}") from None
+    for key, value in (overrides or {}).items():
+        table, _, leaf = key.rpartition(".")
+        target = data
+        for part in filter(None, table.split(".")):
+            target = target.setdefault(part, {})
+        target[leaf] = value
+    return parse_scene(data, str(path) if name_or_path not in builtin else name_or_path)
+
+
+def scene_to_dict(scene: Scene) -> dict:
+    """The resolved scene as plain TOML-able data (what `ditch scene show` prints)."""
+    sph = {k: v for k, v in dataclasses.asdict(scene.sph).items()
+           if v is not None and k not in ("dim", "gravity")}
+    return {
+        "name": scene.name, "description": scene.description,
+        "gravity": list(scene.sph.gravity), "domain_top": scene.domain_top,
+        "tank": {"size": list(scene.tank_size)},
+        "boundary": dataclasses.asdict(scene.boundary) | {"layers": scene.wall_layers},
+        "sph": sph | {"h": scene.sph.h},
+        "time": dataclasses.asdict(scene.time),
+        "fluid": [{"min": list(b.min), "max": list(b.max)} for b in scene.fluid],
+        "resolved": {"dim": scene.dim, "particles_estimate": scene.particle_estimate()},
+    }
+
+
+def to_toml(data: dict) -> str:
+    """A small TOML writer for scene_to_dict's output (scalars, lists, tables, arrays of tables)."""
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return repr(v)
+    lines, tables, arrays = [], [], []
+    for k, v in data.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            arrays.append((k, v))
+        else:
+            lines.append(f"{k} = {val(v)}")
+    for k, t in tables:
+        lines += ["", f"[{k}]"] + [f"{kk} = {val(vv)}" for kk, vv in t.items()]
+    for k, arr in arrays:
+        for t in arr:
+            lines += ["", f"[[{k}]]"] + [f"{kk} = {val(vv)}" for kk, vv in t.items()]
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "builtin_scenes", "scene_to_dict",
+           "to_toml"]

@@ -1,0 +1,79 @@
+"""Build a run from a scene and drive it with progress and a summary (in-process fluid solve)."""
+import sys
+import time
+
+import numpy as np
+
+from sph_engine.particles import make_particles
+from sph_engine.solver import Run, advance, prepare
+from sph_engine.interaction import FLUID
+
+from .scene import Scene
+
+
+def build_run(scene: Scene) -> Run:
+    """Particles of the scene on its lattice, ready to step."""
+    o = scene.sph
+    g = float(np.linalg.norm(o.gravity))
+    p = make_particles(scene.tank_size, [(b.min, b.max) for b in scene.fluid], o.dp,
+                       scene.wall_layers, o.rho0, o.c0, o.gamma, g, scene.boundary.fill)
+    lo, hi = scene.domain()
+    return prepare(p, o, lo, hi)
+
+
+class Progress:
+    """One status line: sim time, steps, steps/s and ETA. Redrawn in place on a terminal,
+    printed every 10 s otherwise (logs stay readable)."""
+
+    def __init__(self, t_end: float, stream=sys.stderr, label: str = ""):
+        self.t_end, self.stream, self.label = t_end, stream, label
+        self.tty = stream.isatty()
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, run: Run) -> None:
+        now = time.perf_counter()
+        if not self.tty and now - self.last < 10.0:
+            return
+        self.last = now
+        el = now - self.t0
+        frac = min(run.t / self.t_end, 1.0) if self.t_end > 0 else 1.0
+        eta = el * (1 - frac) / frac if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        line = (f"{self.label}[{bar}] t = {run.t:.4f}/{self.t_end:g} s  step {run.step}  "
+                f"{run.step / max(el, 1e-9):.0f} steps/s  ETA {eta:.0f} s")
+        self.stream.write(("\r" + line) if self.tty else line + "\n")
+        self.stream.flush()
+
+    def done(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def summary(run: Run) -> str:
+    p = run.p
+    fluid = p.kind == FLUID
+    ps = p.n * run.wall_steps / run.wall_s if run.wall_s > 0 else 0.0
+    mass = float(p.mass[fluid].sum())
+    return "\n".join([
+        f"particles   {p.n} ({int(fluid.sum())} fluid, {int((~fluid).sum())} wall)",
+        f"sim time    {run.t:.4f} s in {run.step} steps (last dt {run.dt:.3e} s, {run.dt_limit} limit)",
+        f"wall time   {run.wall_s:.2f} s stepping, {ps:,.0f} particle-steps/s",
+        f"fluid mass  {mass:.6g} kg (total mass change since start {p.mass.sum() - run.mass0:.1e} kg)",
+        f"max speed   {float(np.sqrt((p.vel[:, fluid] ** 2).sum(0)).max()):.3f} m/s",
+    ])
+
+
+def run_scene(scene: Scene, stream=sys.stderr) -> Run:
+    """Build and run a scene to its end time with a progress line; returns the finished run."""
+    run = build_run(scene)
+    t0 = time.perf_counter()
+    advance(run, scene.time.end, max_steps=1)  # compile (or load from cache) outside the timing
+    run.stats["first_step_s"] = time.perf_counter() - t0
+    run.wall_s, run.wall_steps = 0.0, 0
+    bar = Progress(scene.time.end, stream)
+    advance(run, scene.time.end, progress=bar)
+    bar(run)
+    bar.done()
+    return run
