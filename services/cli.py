@@ -6,7 +6,7 @@ import sys
 
 from sph_engine.solver import StabilityError
 
-from .scene import SceneError, builtin_scenes, load_scene, scene_to_dict, to_toml
+from .scene import SceneError, builtin_scenes, describe, load_scene, scene_to_dict, to_toml
 
 DEFAULT_SCENE = "dam-break-2d"
 
@@ -19,7 +19,8 @@ def _cmd_scenes(args) -> int:
 
 
 def _cmd_scene_show(args) -> int:
-    print(to_toml(scene_to_dict(load_scene(args.scene))), end="")
+    scene = load_scene(args.scene)
+    print(describe(scene) + to_toml(scene_to_dict(scene)), end="")
     return 0
 
 

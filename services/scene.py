@@ -275,19 +275,24 @@ def load_scene(name_or_path: str, overrides: Optional[dict] = None) -> Scene:
 
 
 def scene_to_dict(scene: Scene) -> dict:
-    """The resolved scene as plain TOML-able data (what `ditch scene show` prints)."""
+    """The resolved scene as plain TOML-able data; loading it again gives the same scene."""
     sph = {k: v for k, v in dataclasses.asdict(scene.sph).items()
-           if v is not None and k not in ("dim", "gravity")}
+           if v is not None and k not in ("dim", "gravity", "rho_bounds")}
     return {
         "name": scene.name, "description": scene.description,
         "gravity": list(scene.sph.gravity), "domain_top": scene.domain_top,
         "tank": {"size": list(scene.tank_size)},
-        "boundary": dataclasses.asdict(scene.boundary) | {"layers": scene.wall_layers},
-        "sph": sph | {"h": scene.sph.h},
+        "boundary": dataclasses.asdict(scene.boundary),
+        "sph": sph,
         "time": dataclasses.asdict(scene.time),
         "fluid": [{"min": list(b.min), "max": list(b.max)} for b in scene.fluid],
-        "resolved": {"dim": scene.dim, "particles_estimate": scene.particle_estimate()},
     }
+
+
+def describe(scene: Scene) -> str:
+    """What the scene resolves to, as TOML comment lines."""
+    return (f"# resolved: {scene.dim}D, h = {scene.sph.h:.6g} m, {scene.wall_layers} wall "
+            f"layers, ~{scene.particle_estimate():,} particles\n")
 
 
 def to_toml(data: dict) -> str:
@@ -317,4 +322,4 @@ def to_toml(data: dict) -> str:
 
 
 __all__ = ["Scene", "SceneError", "load_scene", "parse_scene", "builtin_scenes", "scene_to_dict",
-           "to_toml"]
+           "to_toml", "describe"]

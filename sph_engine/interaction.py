@@ -31,8 +31,8 @@ NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
 
 # indices into the float parameter vector prm
 P_H, P_INV_H, P_ALPHA_K, P_SUPPORT2, P_ETA2, P_C0, P_RHO0, P_VISC, P_DELTA_H_C0, P_XSPH, \
-    P_GX, P_GY, P_GZ = range(13)
-N_PRM = 13
+    P_GX, P_GY, P_GZ, P_GAMMA = range(14)
+N_PRM = 14
 
 
 class Scheme(NamedTuple):
@@ -46,7 +46,7 @@ class Scheme(NamedTuple):
     neighbours: int = 0
 
 
-def make_prm(h, alpha_kernel, support, c0, rho0, visc, delta, xsph_eps, gravity):
+def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, gravity):
     """The run-time float parameters of the loop, in the P_* order. gravity has dim entries."""
     g = np.zeros(3)
     g[:len(gravity)] = gravity
@@ -56,6 +56,7 @@ def make_prm(h, alpha_kernel, support, c0, rho0, visc, delta, xsph_eps, gravity)
     prm[P_C0], prm[P_RHO0], prm[P_VISC] = c0, rho0, visc
     prm[P_DELTA_H_C0], prm[P_XSPH] = delta * h * c0, xsph_eps
     prm[P_GX], prm[P_GY], prm[P_GZ] = g
+    prm[P_GAMMA] = gamma
     return prm
 
 
@@ -79,6 +80,7 @@ def make_interaction(scheme: Scheme):
         support2, eta2, c0, rho0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0], prm[P_RHO0]
         visc, delta_h_c0, eps = prm[P_VISC], prm[P_DELTA_H_C0], prm[P_XSPH]
         gx, gy, gz = prm[P_GX], prm[P_GY], prm[P_GZ]
+        gamma = prm[P_GAMMA]
         nx, ny = ncell[0], ncell[1]
         for i in prange(n):
             ki = kind[i]
@@ -88,6 +90,8 @@ def make_interaction(scheme: Scheme):
             xi2 = pos[2, i] if DIM == 3 else 0.0
             vi2 = vel[2, i] if DIM == 3 else 0.0
             rho_i, pr_i = rho[i], p_rho2[i]
+            # rho_i / c_i^2 for the hydrostatic part of Fourtakas diffusion (once per particle)
+            rc2_i = rho_i / (c0 * c0 * (rho_i / rho0) ** (gamma - 1.0)) if DIFF == 2 else 0.0
             c = cell[i]
             cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
             a0 = a1 = a2 = 0.0
@@ -130,7 +134,7 @@ def make_interaction(scheme: Scheme):
                     if DIFF != 0 and fluid_j:
                         drho_ji = rho_j - rho_i
                         if DIFF == 2:
-                            drho_ji -= hydrostatic_drho(rho0, c0, gx * r0 + gy * r1 + gz * r2_)
+                            drho_ji -= hydrostatic_drho(rc2_i, gx * r0 + gy * r1 + gz * r2_)
                         dr += density_diffusion(delta_h_c0, drho_ji, m_j, rho_j, f, rr2, eta2)
                     cp = pressure_coefficient(m_j, pr_i, p_rho2[j])
                     if not LAMINAR:

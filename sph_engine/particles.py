@@ -124,10 +124,15 @@ def make_particles(tank_size, blocks, dp, layers, rho0, c0, gamma, g, fill="exac
         mass.append(np.full(pts.shape[1], rho0 * vol))
         kind.append(np.full(pts.shape[1], FLUID, np.int8))
         rho.append(hydrostatic_density(hi[-1] - pts[-1], rho0, b, gamma, g))
-        # walls under this block's footprint see its column
+        # walls under this block's footprint see its column; the footprint extends into a side
+        # wall only where the block touches that wall (a dry floor next to a column must not
+        # start with the column's pressure: it would kick the toe of a dam break outwards)
         margin = (layers + 1) * dp
-        under = np.all((walls[:-1] >= np.asarray(lo[:-1])[:, None] - margin) &
-                       (walls[:-1] <= np.asarray(hi[:-1])[:, None] + margin), axis=0)
+        size = np.asarray(tank_size, float)[:-1]
+        flo, fhi = np.asarray(lo[:-1], float), np.asarray(hi[:-1], float)
+        flo = np.where(flo <= 1e-9 * dp, flo - margin, flo)
+        fhi = np.where(fhi >= size - 1e-9 * dp, fhi + margin, fhi)
+        under = np.all((walls[:-1] >= flo[:, None]) & (walls[:-1] <= fhi[:, None]), axis=0)
         depth = np.where(under, np.maximum(hi[-1] - walls[-1], 0.0), 0.0)
         rho[0] = np.maximum(rho[0], hydrostatic_density(depth, rho0, b, gamma, g))
     pos = np.ascontiguousarray(np.concatenate(pos, axis=1))

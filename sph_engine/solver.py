@@ -126,7 +126,7 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi) -> Run:
         mass_tmp=np.empty(n), kind_tmp=np.empty(n, np.int8), pid_tmp=np.empty(n, np.int32))
     visc = opts.nu if opts.viscosity == "laminar" else opts.alpha
     prm = make_prm(opts.h, kernels.normalisation(kid, dim, opts.h), support, opts.c0,
-                   opts.rho0, visc, opts.delta, opts.xsph, opts.gravity)
+                   opts.rho0, opts.gamma, visc, opts.delta, opts.xsph, opts.gravity)
     dt_ac = opts.cfl * opts.h / opts.c0
     run = Run(p=p, opts=opts, grid=grid, lo=np.asarray(lo, float), hi=np.asarray(hi, float),
               work=work, prm=prm, gravity=np.asarray(opts.gravity, float),

@@ -20,14 +20,15 @@ def continuity_volume(rho_i, m_j, rho_j, vdotgrad):
 
 
 @njit(cache=True)
-def hydrostatic_drho(rho0, c0, g_dot_xij):
-    """rho^H_j - rho^H_i of a hydrostatic column (Fourtakas et al. 2019), linearised in dz.
+def hydrostatic_drho(rho_over_c2_i, g_dot_xij):
+    """rho^H_j - rho^H_i of a hydrostatic column (Fourtakas et al. 2019), to first order in dz.
 
-    Tait: rho^H(z) = rho0 [1 + rho0 g (H-z)/B]^(1/gamma), so to first order
-    rho^H_j - rho^H_i = rho0 (g . (x_j - x_i)) / c0^2 = -rho0 (g . x_ij) / c0^2; the quadratic
-    term is (rho0 g 2h / B)^2 relative, below 1e-6 for any scene we run.
+    In a still column dp = rho g . dx and drho = dp / c^2, so
+    rho^H_j - rho^H_i = (rho_i / c_i^2) g . (x_j - x_i) = -(rho_i / c_i^2) g . x_ij, with the
+    Tait sound speed c_i^2 = c0^2 (rho_i/rho0)^(gamma-1) of particle i. Over a pair distance
+    (< 2h) this is within 0.5 % of the exact Tait difference in any column we run.
     """
-    return -rho0 * g_dot_xij / (c0 * c0)
+    return -rho_over_c2_i * g_dot_xij
 
 
 @njit(cache=True)

@@ -1,0 +1,54 @@
+"""The `ditch` command line, as a user calls it."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from services.cli import main
+
+
+def ditch(*args):
+    return subprocess.run([sys.executable, "-m", "services.cli", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_scenes_lists_builtins(capsys):
+    assert main(["scenes"]) == 0
+    out = capsys.readouterr().out
+    for name in ("hydrostatic-2d", "dam-break-2d", "dam-break-3d"):
+        assert name in out
+
+
+def test_bad_scene_is_refused_before_work(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text('[tank]\nsize = [1.0, 1.0]\n[[fluid]]\nmin = [0.0, 0.0]\nmax = [0.5, 0.5]\n'
+                 '[sph]\ndp = 0.05\nviscosity = "sticky"\n')
+    r = ditch("run", str(f))
+    assert r.returncode == 2
+    assert "sph.viscosity" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_validate_json_shape():
+    r = ditch("validate", "hydrostatic", "--dp", "0.05", "--json")
+    assert r.returncode in (0, 1), r.stderr
+    res = json.loads(r.stdout)
+    assert res["case"] == "hydrostatic" and isinstance(res["passed"], bool)
+    (run,) = res["runs"]
+    assert set(run) >= {"dp", "particles", "steps", "wall_s", "error", "passed"}
+    assert run["dp"] == 0.05 and run["particles"] > 0 and run["steps"] > 0
+
+
+def test_run_prints_summary():
+    r = ditch("run", "dam-break-2d", "--dp", "0.05", "--end", "0.05")
+    assert r.returncode == 0, r.stderr
+    assert "particle-steps/s" in r.stdout and "components: sph" in r.stdout
+
+
+def test_stability_error_is_one_clear_line(tmp_path):
+    f = tmp_path / "stiff.toml"
+    f.write_text('[tank]\nsize = [1.0, 1.0]\n[[fluid]]\nmin = [0.0, 0.0]\nmax = [0.5, 0.5]\n'
+                 '[sph]\ndp = 0.05\ndt_fixed = 0.05\n[time]\nend = 2.0\n')
+    r = ditch("run", str(f))
+    assert r.returncode == 3
+    assert "run stopped" in r.stderr and "Likely cause" in r.stderr and "Traceback" not in r.stderr
