@@ -1,0 +1,77 @@
+"""Throughput of the fluid solver on the 3D dam break (the scene `dam-break-3d`).
+
+Runs a fixed number of steps after a warm-up step (JIT compile or cache load, reported
+separately) at three resolutions, and prints particles, steps, wall seconds, particle-steps per
+second and peak array memory per particle (tracemalloc: numpy buffers of the run).
+
+    python benchmarks/dam_break_3d.py                 # dp = 0.02 (~146k), 0.03, 0.04
+    python benchmarks/dam_break_3d.py --steps 50 --dp 0.02
+    python benchmarks/dam_break_3d.py --cold          # empty numba cache: true compile time
+    python benchmarks/dam_break_3d.py --json
+
+Peer figure (issue 2): PySPH's dam_break_3d at dx = 0.02 (143k particles, Wendland, hdx 1.3,
+EPEC, OpenMP on 2 threads) ~240,000 particle-steps/s on this class of machine.
+"""
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+import tracemalloc
+
+PYSPH_PARTICLE_STEPS_PER_S = 240_000
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dp", type=float, nargs="+", default=[0.04, 0.03, 0.02])
+    ap.add_argument("--steps", type=int, default=30)
+    ap.add_argument("--cold", action="store_true", help="compile into an empty numba cache")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    if args.cold:
+        os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="ditch-numba-")
+    import numba
+    from services.scene import load_scene
+    from services.simulate import build_run
+    from sph_engine.solver import advance
+
+    rows = []
+    for dp in sorted(args.dp, reverse=True):
+        scene = load_scene("dam-break-3d", {"sph.dp": dp})
+        tracemalloc.start()
+        run = build_run(scene)
+        t0 = time.perf_counter()
+        advance(run, 10.0, max_steps=1)
+        first = time.perf_counter() - t0
+        run.wall_s, run.wall_steps = 0.0, 0
+        advance(run, 10.0, max_steps=args.steps)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        n = run.p.n
+        ps = n * run.wall_steps / run.wall_s
+        rows.append({"dp": dp, "particles": n, "steps": run.wall_steps,
+                     "wall_s": round(run.wall_s, 3), "first_step_s": round(first, 3),
+                     "particle_steps_per_s": round(ps), "s_per_step": round(run.wall_s / run.wall_steps, 4),
+                     "ns_per_particle_step": round(1e9 / ps, 1),
+                     "peak_bytes_per_particle": round(peak / n), "vs_pysph": round(ps / PYSPH_PARTICLE_STEPS_PER_S, 2),
+                     "sim_time_s": run.t})
+    info = {"benchmark": "dam-break-3d", "threads": numba.get_num_threads(), "cold_cache": args.cold,
+            "numba": numba.__version__, "python": sys.version.split()[0], "runs": rows}
+    if args.json:
+        print(json.dumps(info))
+        return 0
+    print(f"dam-break-3d, Wendland C2, h = 1.3 dp, symplectic; {info['threads']} threads, "
+          f"numba {info['numba']}, {'cold' if args.cold else 'warm'} JIT cache")
+    print(f"{'dp':>6} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
+          f"{'p-steps/s':>11} {'ns/p-step':>9} {'B/particle':>10} {'x PySPH':>8}")
+    for r in rows:
+        print(f"{r['dp']:>6g} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
+              f"{r['first_step_s']:>10.2f} {r['particle_steps_per_s']:>11,} "
+              f"{r['ns_per_particle_step']:>9} {r['peak_bytes_per_particle']:>10} {r['vs_pysph']:>8}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
