@@ -84,10 +84,3 @@ def gather(src, perm, dst):
     for k in prange(perm.size):
         dst[k] = src[perm[k]]
 
-
-@njit(cache=True)
-def sort_cells_inplace(cell, perm, tmp):
-    """Apply perm to the cell array itself (cell order after the sort)."""
-    for k in range(perm.size):
-        tmp[k] = cell[perm[k]]
-    cell[:] = tmp

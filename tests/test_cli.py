@@ -3,7 +3,6 @@ import json
 import subprocess
 import sys
 
-import pytest
 
 from services.cli import main
 
@@ -20,11 +19,16 @@ def test_scenes_lists_builtins(capsys):
         assert name in out
 
 
-def test_bad_scene_is_refused_before_work(tmp_path):
-    f = tmp_path / "bad.toml"
+def small_scene(tmp_path, sph_extra, tail=""):
+    """A 2D half-filled tank scene file with extra [sph] lines (and any tables after)."""
+    f = tmp_path / "scene.toml"
     f.write_text('[tank]\nsize = [1.0, 1.0]\n[[fluid]]\nmin = [0.0, 0.0]\nmax = [0.5, 0.5]\n'
-                 '[sph]\ndp = 0.05\nviscosity = "sticky"\n')
-    r = ditch("run", str(f))
+                 f'[sph]\ndp = 0.05\n{sph_extra}\n{tail}')
+    return str(f)
+
+
+def test_bad_scene_is_refused_before_work(tmp_path):
+    r = ditch("run", small_scene(tmp_path, 'viscosity = "sticky"'))
     assert r.returncode == 2
     assert "sph.viscosity" in r.stderr and "Traceback" not in r.stderr
 
@@ -46,9 +50,6 @@ def test_run_prints_summary():
 
 
 def test_stability_error_is_one_clear_line(tmp_path):
-    f = tmp_path / "stiff.toml"
-    f.write_text('[tank]\nsize = [1.0, 1.0]\n[[fluid]]\nmin = [0.0, 0.0]\nmax = [0.5, 0.5]\n'
-                 '[sph]\ndp = 0.05\ndt_fixed = 0.05\n[time]\nend = 2.0\n')
-    r = ditch("run", str(f))
+    r = ditch("run", small_scene(tmp_path, "dt_fixed = 0.05", "[time]\nend = 2.0\n"))
     assert r.returncode == 3
     assert "run stopped" in r.stderr and "Likely cause" in r.stderr and "Traceback" not in r.stderr
