@@ -1,0 +1,48 @@
+"""Unit quaternions q = (w, x, y, z) for attitude: body-to-world rotation."""
+import numpy as np
+
+
+def multiply(a, b):
+    """Hamilton product a (x) b."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw])
+
+
+def to_matrix(q):
+    """Rotation matrix R with x_world = R x_body."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def from_matrix(r):
+    """Quaternion of a rotation matrix (Shepperd's method, stable for any angle)."""
+    t = np.trace(r)
+    k = int(np.argmax([t, r[0, 0], r[1, 1], r[2, 2]]))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + t)
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    else:
+        i, j, m = k - 1, k % 3, (k + 1) % 3
+        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
+        q = np.zeros(4)
+        q[0] = (r[m, j] - r[j, m]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (r[j, i] + r[i, j]) / s
+        q[1 + m] = (r[m, i] + r[i, m]) / s
+    q = np.asarray(q, float)
+    return q / np.linalg.norm(q) * (1.0 if q[0] >= 0 else -1.0)
+
+
+def about_axis(axis: int, angle: float):
+    """Rotation by `angle` about body axis 0, 1 or 2."""
+    q = np.zeros(4)
+    q[0] = np.cos(0.5 * angle)
+    q[1 + axis] = np.sin(0.5 * angle)
+    return q
