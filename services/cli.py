@@ -39,7 +39,8 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from .validate import CASES, format_table
+    from .validate import _cases, format_table
+    CASES = _cases()
     if args.case not in CASES:
         raise SceneError(f"validate: unknown case {args.case!r} (cases: {', '.join(CASES)})")
     for dp in args.dp or []:
@@ -65,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--end", type=float, help="override time.end [s]")
     run.set_defaults(func=_cmd_run)
     val = sub.add_parser("validate", help="run a validation case against its reference")
-    val.add_argument("case", help="hydrostatic | dam-break-2d")
+    val.add_argument("case", help="hydrostatic | dam-break-2d | buoyancy-tables | "
+                                  "floating-cube-2d | floating-cube-3d | cube-drop-2d")
     val.add_argument("--dp", type=float, nargs="+", help="resolutions [m] (default: the case's)")
     val.add_argument("--json", action="store_true", help="print one JSON object")
     val.set_defaults(func=_cmd_validate)

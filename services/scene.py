@@ -42,6 +42,25 @@ class FluidBlock:
 class Boundary:
     lattice: str = "support"
     fill: str = "exact"
+    body: str = "dbc"             # fluid-body boundary: "dbc" or "repulsive" (Monaghan-Kos)
+    body_lattice: str = "support"  # layers of body particles, as `lattice`
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """A floating box body. 2D mass and inertia are per metre of depth."""
+    size: tuple
+    center: tuple                 # initial CG [m]
+    density: float = 0.0          # [kg/m^3] (or mass)
+    mass: float = 0.0             # [kg]
+    velocity: tuple = ()          # initial CG velocity [m/s]
+    fixed: tuple = ()             # held degrees of freedom (2D: x, z, rotation)
+    added_mass: float = 0.0       # [kg], added-mass stabilisation of explicit coupling
+    shape: str = "box"
+
+    @property
+    def body_mass(self) -> float:
+        return self.mass if self.mass > 0 else self.density * math.prod(self.size)
 
 
 @dataclass(frozen=True)
@@ -61,6 +80,7 @@ class Scene:
     time: TimeConfig
     domain_top: float  # [m] the domain extends from below the floor to this height
     source: str = ""
+    bodies: tuple = ()
 
     @property
     def dim(self) -> int:
@@ -105,7 +125,8 @@ _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_mi
              "end", "output_every", "nu"}
 _NON_NEGATIVE = {"delta", "alpha", "xsph"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
-             "domain_top"}
+             "domain_top", "body"}
+DOFS = {2: ("x", "z", "rotation"), 3: ("x", "y", "z", "roll", "pitch", "yaw")}
 
 
 def _err(src, path, msg):
@@ -187,10 +208,14 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
         fluid.append(FluidBlock(lo, hi))
 
     bnd = data.get("boundary", {})
-    _check_keys(src, "boundary", bnd, {"lattice", "fill"})
+    _check_keys(src, "boundary", bnd, {"lattice", "fill", "body", "body_lattice"})
     boundary = Boundary(
         lattice=_scalar(src, "boundary.lattice", bnd.get("lattice", "support"), str, LATTICES),
-        fill=_scalar(src, "boundary.fill", bnd.get("fill", "exact"), str, FILLS))
+        fill=_scalar(src, "boundary.fill", bnd.get("fill", "exact"), str, FILLS),
+        body=_scalar(src, "boundary.body", bnd.get("body", "dbc"), str, ("dbc", "repulsive")),
+        body_lattice=_scalar(src, "boundary.body_lattice", bnd.get("body_lattice", "support"),
+                             str, LATTICES))
+    bodies = _parse_bodies(src, data.get("body", []), size)
 
     tm = data.get("time", {})
     _check_keys(src, "time", tm, {"end", "output_every"})
@@ -209,6 +234,8 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
     # default c0: 10x the largest expected speed, the free-fall speed from the highest fluid
     speed_max = sph.pop("speed_max", math.sqrt(2.0 * g_mag * top) if g_mag > 0 else 1.0)
     sph.setdefault("c0", 10.0 * speed_max)
+    if bodies:
+        sph.update(body_boundary=boundary.body, still_water_level=top, water_depth=top)
     try:
         opts = SPHOptions(dim=dim, gravity=gravity, **sph)
     except TypeError as e:  # pragma: no cover - the key check above catches these
@@ -220,9 +247,46 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
     scene = Scene(name=_scalar(src, "name", data.get("name", Path(src).stem), str),
                   description=_scalar(src, "description", data.get("description", ""), str),
                   tank_size=size, fluid=tuple(fluid), boundary=boundary, sph=opts,
-                  time=time_cfg, domain_top=domain_top, source=src)
+                  time=time_cfg, domain_top=domain_top, source=src, bodies=bodies)
     check_memory(scene)
     return scene
+
+
+def _parse_bodies(src, tables, tank_size) -> tuple:
+    if not isinstance(tables, list):
+        raise _err(src, "body", "expected an array of tables ([[body]])")
+    dim = len(tank_size)
+    keys = {f.name for f in dataclasses.fields(BodyConfig)}
+    out = []
+    for i, b in enumerate(tables):
+        path = f"body[{i}]"
+        _check_keys(src, path, b, keys)
+        for k in ("size", "center"):
+            if k not in b:
+                raise _err(src, f"{path}.{k}", "missing (required)")
+        size = _vector(src, f"{path}.size", b["size"], dim)
+        center = _vector(src, f"{path}.center", b["center"], dim)
+        for d in range(dim):
+            if size[d] <= 0:
+                raise _err(src, f"{path}.size[{d}]", f"must be positive, got {size[d]}")
+            if center[d] - size[d] / 2 < 0 or center[d] + size[d] / 2 > (
+                    tank_size[d] if d < dim - 1 else math.inf):
+                raise _err(src, path, f"the body does not fit in the tank along axis {d}")
+        density = _scalar(src, f"{path}.density", b.get("density", 0.0), float)
+        mass = _scalar(src, f"{path}.mass", b.get("mass", 0.0), float)
+        if (density > 0) == (mass > 0):
+            raise _err(src, path, "give exactly one of density or mass, positive")
+        fixed = b.get("fixed", [])
+        if not isinstance(fixed, list) or any(f not in DOFS[dim] for f in fixed):
+            raise _err(src, f"{path}.fixed", f"expected a list of {', '.join(DOFS[dim])}, got {fixed!r}")
+        vel = _vector(src, f"{path}.velocity", b["velocity"], dim) if "velocity" in b else (0.0,) * dim
+        added = _scalar(src, f"{path}.added_mass", b.get("added_mass", 0.0), float)
+        if added < 0:
+            raise _err(src, f"{path}.added_mass", f"must be >= 0, got {added}")
+        out.append(BodyConfig(size=size, center=center, density=density, mass=mass,
+                              velocity=vel, fixed=tuple(fixed), added_mass=added,
+                              shape=_scalar(src, f"{path}.shape", b.get("shape", "box"), str, ("box",))))
+    return tuple(out)
 
 
 def available_memory() -> int:
@@ -277,7 +341,8 @@ def load_scene(name_or_path: str, overrides: Optional[dict] = None) -> Scene:
 def scene_to_dict(scene: Scene) -> dict:
     """The resolved scene as plain TOML-able data; loading it again gives the same scene."""
     sph = {k: v for k, v in dataclasses.asdict(scene.sph).items()
-           if v is not None and k not in ("dim", "gravity", "rho_bounds")}
+           if v is not None and k not in ("dim", "gravity", "rho_bounds", "body_boundary",
+                                          "still_water_level", "water_depth")}
     return {
         "name": scene.name, "description": scene.description,
         "gravity": list(scene.sph.gravity), "domain_top": scene.domain_top,
@@ -286,7 +351,9 @@ def scene_to_dict(scene: Scene) -> dict:
         "sph": sph,
         "time": dataclasses.asdict(scene.time),
         "fluid": [{"min": list(b.min), "max": list(b.max)} for b in scene.fluid],
-    }
+    } | ({"body": [{k: (list(v) if isinstance(v, tuple) else v)
+                    for k, v in dataclasses.asdict(b).items() if v not in (0.0, ())}
+                   for b in scene.bodies]} if scene.bodies else {})
 
 
 def describe(scene: Scene) -> str:

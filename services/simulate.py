@@ -4,21 +4,77 @@ import time
 
 import numpy as np
 
-from sph_engine.particles import make_particles
+import rigid_body
+from sph_engine.bodies import BODY, BodyParticles, box_surface
+from sph_engine.coupling import InProcessBody
+from sph_engine.eos import hydrostatic_density, tait_b
+from sph_engine.particles import Particles, make_particles
 from sph_engine.solver import Run, advance, prepare
 from sph_engine.interaction import FLUID
 
-from .scene import Scene
+from .scene import BodyConfig, Scene, wall_layers
+
+DOF_2D = {"x": "x", "z": "z", "rotation": "pitch"}
+
+
+def rigid_body_of(cfg: BodyConfig, dim: int):
+    """rigid_body Body and initial state of a scene body (2D: the (x, z) plane, per metre)."""
+    m = cfg.body_mass
+    if dim == 2:
+        size3 = (cfg.size[0], 1.0, cfg.size[1])
+        fixed = ("y", "roll", "yaw") + tuple(DOF_2D[f] for f in cfg.fixed)
+        x3 = (cfg.center[0], 0.0, cfg.center[1])
+        v3 = (cfg.velocity[0], 0.0, cfg.velocity[1])
+    else:
+        size3, fixed, x3, v3 = cfg.size, cfg.fixed, cfg.center, cfg.velocity
+    body = rigid_body.make_body(rigid_body.box(size3, m), fixed=fixed, added_mass=cfg.added_mass)
+    return body, rigid_body.initial_state(x3, v=v3)
+
+
+def _add_bodies(scene: Scene, p: Particles):
+    """Remove the fluid inside each body, append its particles; returns (particles, links)."""
+    o = scene.sph
+    g = float(np.linalg.norm(o.gravity))
+    b_eos = tait_b(o.rho0, o.c0, o.gamma)
+    layers = wall_layers(scene.boundary.body_lattice, o)
+    links = []
+    parts = [p]
+    keep = np.ones(p.n, bool)
+    next_pid = p.n
+    for cfg in scene.bodies:
+        c = np.asarray(cfg.center)[:, None]
+        inside = np.all(np.abs(p.pos - c) < 0.5 * np.asarray(cfg.size)[:, None], axis=0)
+        keep &= ~(inside & (p.kind == FLUID))
+        offsets, normals = box_surface(cfg.size, o.dp, layers, scene.boundary.fill)
+        geom = BodyParticles(offsets, normals, next_pid)
+        pos = offsets + c
+        k = offsets.shape[1]
+        depth = np.maximum(o.still_water_level - pos[-1], 0.0)
+        parts.append(Particles(pos=pos, vel=np.zeros_like(pos),
+                               rho=hydrostatic_density(depth, o.rho0, b_eos, o.gamma, g),
+                               mass=np.full(k, o.rho0 * o.dp ** scene.dim),
+                               kind=np.full(k, BODY, np.int8),
+                               pid=np.arange(next_pid, next_pid + k, dtype=np.int32)))
+        next_pid += k
+        body, state = rigid_body_of(cfg, scene.dim)
+        links.append(InProcessBody(geom, body, state, o.gravity, scene.dim))
+    parts[0] = Particles(*(a[..., keep] for a in p))
+    merged = Particles(*(np.ascontiguousarray(np.concatenate(arrs, axis=-1))
+                         for arrs in zip(*parts)))
+    return merged, links
 
 
 def build_run(scene: Scene) -> Run:
-    """Particles of the scene on its lattice, ready to step."""
+    """Particles of the scene on its lattice (and its bodies, coupled in-process), ready to step."""
     o = scene.sph
     g = float(np.linalg.norm(o.gravity))
     p = make_particles(scene.tank_size, [(b.min, b.max) for b in scene.fluid], o.dp,
                        scene.wall_layers, o.rho0, o.c0, o.gamma, g, scene.boundary.fill)
+    links = []
+    if scene.bodies:
+        p, links = _add_bodies(scene, p)
     lo, hi = scene.domain()
-    return prepare(p, o, lo, hi)
+    return prepare(p, o, lo, hi, bodies=links)
 
 
 class Progress:

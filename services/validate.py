@@ -137,7 +137,11 @@ def dam_break_2d(dps=None, quiet=False) -> dict:
             "runs": runs, "passed": all(r["passed"] for r in runs)}
 
 
-CASES = {"hydrostatic": hydrostatic, "dam-break-2d": dam_break_2d}
+def _cases():
+    from . import validate_bodies as vb
+    return {"hydrostatic": hydrostatic, "dam-break-2d": dam_break_2d,
+            "buoyancy-tables": vb.buoyancy_tables, "floating-cube-2d": vb.floating_cube_2d,
+            "floating-cube-3d": vb.floating_cube_3d, "cube-drop-2d": vb.cube_drop_2d}
 
 
 def format_table(result: dict) -> str:

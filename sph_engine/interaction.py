@@ -9,9 +9,13 @@ resolution reuses one compiled loop.
 Outputs per particle: acc (dim, N) [m/s^2, without gravity], drho (N,) [kg/m^3/s],
 xsph (dim, N) [m/s] (zero-sized when XSPH is off), mu_max (N,) [m/s] for the viscous time
 step. Wall particles (kind WALL) get only drho, from fluid neighbours (dynamic boundary
-particles, Crespo et al. 2007).
+particles, Crespo et al. 2007). Body particles (kind BODY) are moved by their body; with DBC
+they get drho and the pressure/viscous acceleration from fluid neighbours (the force on the
+body is sum m_k a_k); with the repulsive boundary they exchange only the Monaghan-Kos normal
+force with fluid particles (normals (dim, N) are the body particles' world normals).
 """
 import functools
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -19,20 +23,22 @@ from numba import njit, prange
 
 from .kernels import kernel_wf
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
-                    hydrostatic_drho, laminar_viscosity, pressure_coefficient, xsph_coefficient)
+                    hydrostatic_drho, laminar_viscosity, pressure_coefficient, repulsive_epsilon,
+                    repulsive_force, xsph_coefficient)
 
-FLUID, WALL = 0, 1
+FLUID, WALL, BODY = 0, 1, 2
 
 # continuity forms, density diffusion, viscosity, neighbour search: names -> ids
 CONTINUITY = {"mass": 0, "volume": 1}  # paper eq. 17, eq. 19
 DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
 VISCOSITY = {"artificial": 0, "laminar": 1}
 NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
+BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
 
 # indices into the float parameter vector prm
 P_H, P_INV_H, P_ALPHA_K, P_SUPPORT2, P_ETA2, P_C0, P_RHO0, P_VISC, P_DELTA_H_C0, P_XSPH, \
-    P_GX, P_GY, P_GZ, P_GAMMA = range(14)
-N_PRM = 14
+    P_GX, P_GY, P_GZ, P_GAMMA, P_DP, P_SWL, P_DEPTH = range(17)
+N_PRM = 17
 
 
 class Scheme(NamedTuple):
@@ -44,10 +50,13 @@ class Scheme(NamedTuple):
     viscosity: int = 0
     xsph: bool = False
     neighbours: int = 0
+    body_bc: int = -1
 
 
-def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, gravity):
-    """The run-time float parameters of the loop, in the P_* order. gravity has dim entries."""
+def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, gravity,
+             dp=0.0, swl=0.0, depth=1.0):
+    """The run-time float parameters of the loop, in the P_* order. gravity has dim entries;
+    dp, swl (still-water level) and depth feed the repulsive body boundary."""
     g = np.zeros(3)
     g[:len(gravity)] = gravity
     prm = np.zeros(N_PRM)
@@ -57,6 +66,7 @@ def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, g
     prm[P_DELTA_H_C0], prm[P_XSPH] = delta * h * c0, xsph_eps
     prm[P_GX], prm[P_GY], prm[P_GZ] = g
     prm[P_GAMMA] = gamma
+    prm[P_DP], prm[P_SWL], prm[P_DEPTH] = dp, swl, depth
     return prm
 
 
@@ -69,11 +79,13 @@ def make_interaction(scheme: Scheme):
     LAMINAR = scheme.viscosity == 1
     XSPH = scheme.xsph
     ALL_PAIRS = scheme.neighbours == 1
+    BODIES = scheme.body_bc >= 0
+    REPULSIVE = scheme.body_bc == 1
     # index ranges per particle: one (all-pairs) or 3^(dim-1) rows of 3 cells (cell list)
     NRANGE = 1 if ALL_PAIRS else 3 ** (DIM - 1)
 
     @njit(parallel=True, cache=True)
-    def interact(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, ncell, prm,
+    def interact(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, ncell, prm, normals,
                  acc, drho, xsph, mu_max):
         n = rho.size
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
@@ -81,10 +93,12 @@ def make_interaction(scheme: Scheme):
         visc, delta_h_c0, eps = prm[P_VISC], prm[P_DELTA_H_C0], prm[P_XSPH]
         gx, gy, gz = prm[P_GX], prm[P_GY], prm[P_GZ]
         gamma = prm[P_GAMMA]
+        dp, swl, depth = prm[P_DP], prm[P_SWL], prm[P_DEPTH]
         nx, ny = ncell[0], ncell[1]
         for i in prange(n):
             ki = kind[i]
             fluid_i = ki == FLUID
+            body_i = BODIES and ki == BODY
             xi0, xi1 = pos[0, i], pos[1, i]
             vi0, vi1 = vel[0, i], vel[1, i]
             xi2 = pos[2, i] if DIM == 3 else 0.0
@@ -119,19 +133,44 @@ def make_interaction(scheme: Scheme):
                     fluid_j = kind[j] == FLUID
                     if not (fluid_i or fluid_j):
                         continue
-                    w, f = kernel_wf(KERNEL, rr2, inv_h, alpha_k)
                     u0 = vi0 - vel[0, j]
                     u1 = vi1 - vel[1, j]
                     u2 = vi2 - vel[2, j] if DIM == 3 else 0.0
-                    vdotx = u0 * r0 + u1 * r1 + u2 * r2_
                     m_j, rho_j = mass[j], rho[j]
+                    if REPULSIVE and (body_i or kind[j] == BODY):
+                        # Monaghan-Kos: only a normal force between fluid and body particles.
+                        # The pair is seen from the body particle b (normal n_b) in both
+                        # orders, so the two particles get equal and opposite forces.
+                        if body_i:  # i = body, j = fluid
+                            n0, n1 = normals[0, i], normals[1, i]
+                            n2 = normals[2, i] if DIM == 3 else 0.0
+                            sgn = -1.0
+                            zf = pos[DIM - 1, j]
+                        else:  # i = fluid, j = body
+                            n0, n1 = normals[0, j], normals[1, j]
+                            n2 = normals[2, j] if DIM == 3 else 0.0
+                            sgn = 1.0
+                            zf = xi2 if DIM == 3 else xi1
+                        psi = sgn * (r0 * n0 + r1 * n1 + r2_ * n2)  # fluid - body, along n_b
+                        xi_t = math.sqrt(max(rr2 - psi * psi, 0.0))
+                        u_perp = sgn * (u0 * n0 + u1 * n1 + u2 * n2)
+                        fr = repulsive_force(psi, xi_t, dp, h, c0,
+                                             repulsive_epsilon(zf - swl, depth, u_perp, c0))
+                        if body_i:
+                            fr *= -m_j / mass[i]
+                        a0 += fr * n0
+                        a1 += fr * n1
+                        a2 += fr * n2
+                        continue
+                    w, f = kernel_wf(KERNEL, rr2, inv_h, alpha_k)
+                    vdotx = u0 * r0 + u1 * r1 + u2 * r2_
                     if EQ19:
                         dr += continuity_volume(rho_i, m_j, rho_j, f * vdotx)
                     else:
                         dr += continuity_mass(m_j, f * vdotx)
-                    if not fluid_i:
-                        continue
-                    if DIFF != 0 and fluid_j:
+                    if not (fluid_i or body_i):
+                        continue  # walls only evolve their density
+                    if DIFF != 0 and fluid_i and fluid_j:
                         drho_ji = rho_j - rho_i
                         if DIFF == 2:
                             drho_ji -= hydrostatic_drho(rc2_i, gx * r0 + gy * r1 + gz * r2_)
@@ -151,7 +190,7 @@ def make_interaction(scheme: Scheme):
                         a0 += k * u0
                         a1 += k * u1
                         a2 += k * u2
-                    if XSPH and fluid_j:
+                    if XSPH and fluid_i and fluid_j:
                         k = xsph_coefficient(eps, m_j, rho_i, rho_j, w)
                         s0 -= k * u0
                         s1 -= k * u1

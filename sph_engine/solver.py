@@ -15,7 +15,8 @@ import numpy as np
 from . import kernels
 from .eos import tait_b
 from .integrator import corrector, count_bad, predictor, pressure_pass, step_limits, time_step
-from .interaction import (CONTINUITY, DIFFUSION, FLUID, NEIGHBOURS, VISCOSITY, Scheme,
+from .bodies import body_wrench, place_body
+from .interaction import (BODY_BC, CONTINUITY, DIFFUSION, FLUID, NEIGHBOURS, VISCOSITY, Scheme,
                           make_interaction, make_prm)
 from .neighbours import Grid, cell_index, counting_sort, gather, gather_rows, make_grid
 from .particles import Particles
@@ -44,6 +45,9 @@ class SPHOptions:
     dt_fixed: Optional[float] = None  # force a constant dt [s] (stress tests)
     gravity: tuple = (0.0, -9.81)   # [m/s^2], dim entries
     rho_bounds: tuple = (0.5, 2.0)  # stability guard, in units of rho0
+    body_boundary: str = "none"     # "none" (no bodies), "dbc" or "repulsive"
+    still_water_level: float = 0.0  # [m] vertical coordinate, for the repulsive boundary
+    water_depth: float = 1.0        # [m]
 
     @property
     def h(self) -> float:
@@ -58,7 +62,8 @@ class SPHOptions:
                       continuity=CONTINUITY[self.continuity],
                       diffusion=DIFFUSION[self.density_diffusion],
                       viscosity=VISCOSITY[self.viscosity], xsph=self.xsph > 0.0,
-                      neighbours=NEIGHBOURS[self.neighbours])
+                      neighbours=NEIGHBOURS[self.neighbours],
+                      body_bc=BODY_BC[self.body_boundary])
 
 
 class StabilityError(RuntimeError):
@@ -82,6 +87,7 @@ class Work(NamedTuple):
     mass_tmp: np.ndarray
     kind_tmp: np.ndarray
     pid_tmp: np.ndarray
+    normals: np.ndarray  # (dim, N) world normals of body particles if there are bodies, else (dim, 0)
 
 
 @dataclass
@@ -106,10 +112,13 @@ class Run:
     wall_steps: int = 0      # ... over this many steps
     mass0: float = 0.0
     stats: dict = field(default_factory=dict)
+    bodies: tuple = ()       # BodyLink objects (coupling.py), one per floating body
+    wrench_scratch: tuple = ()
 
 
-def prepare(p: Particles, opts: SPHOptions, lo, hi) -> Run:
-    """Set up a run on the domain box [lo, hi] (particles outside it stop the run)."""
+def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=()) -> Run:
+    """Set up a run on the domain box [lo, hi] (particles outside it stop the run).
+    bodies: BodyLink objects whose particles are in p (kind BODY, pids from first_pid)."""
     n, dim = p.n, p.dim
     if dim != opts.dim or len(opts.gravity) != dim:
         raise ValueError(f"particles are {dim}D but options say dim={opts.dim}, "
@@ -123,16 +132,22 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi) -> Run:
         xsph=np.zeros((dim, n if opts.xsph > 0 else 0)), mu_max=np.zeros(n),
         p_rho2=np.empty(n), cell=np.empty(n, np.int64), cell_tmp=np.empty(n, np.int64),
         perm=np.empty(n, np.int64), cell_start=np.zeros(grid.ncells + 1, np.int64),
-        mass_tmp=np.empty(n), kind_tmp=np.empty(n, np.int8), pid_tmp=np.empty(n, np.int32))
+        mass_tmp=np.empty(n), kind_tmp=np.empty(n, np.int8), pid_tmp=np.empty(n, np.int32),
+        normals=np.zeros((dim, n if bodies else 0)))
+    if bool(bodies) != (opts.body_boundary != "none"):
+        raise ValueError(f"{len(bodies)} bodies but body_boundary = {opts.body_boundary!r}")
     visc = opts.nu if opts.viscosity == "laminar" else opts.alpha
     prm = make_prm(opts.h, kernels.normalisation(kid, dim, opts.h), support, opts.c0,
-                   opts.rho0, opts.gamma, visc, opts.delta, opts.xsph, opts.gravity)
+                   opts.rho0, opts.gamma, visc, opts.delta, opts.xsph, opts.gravity, opts.dp,
+                   opts.still_water_level, opts.water_depth)
     dt_ac = opts.cfl * opts.h / opts.c0
     run = Run(p=p, opts=opts, grid=grid, lo=np.asarray(lo, float), hi=np.asarray(hi, float),
               work=work, prm=prm, gravity=np.asarray(opts.gravity, float),
               interact=make_interaction(opts.scheme()), b=tait_b(opts.rho0, opts.c0, opts.gamma),
               dt_min=opts.dt_min if opts.dt_min is not None else 1e-3 * dt_ac,
-              mass0=float(p.mass.sum()))
+              mass0=float(p.mass.sum()), bodies=tuple(bodies),
+              wrench_scratch=tuple(np.zeros((3 if dim == 2 else 6, b.geometry.n)) for b in bodies))
+    place_bodies(run)
     check(run)
     return run
 
@@ -156,12 +171,31 @@ def sort_by_cell(run: Run) -> None:
                           kind_tmp=p.kind, pid_tmp=p.pid)
 
 
+def place_bodies(run: Run) -> None:
+    """Body particles to the exact rigid transform of each body's current pose."""
+    p = run.p
+    for b in run.bodies:
+        x, rot, v, omega = b.pose()
+        place_body(p.pos, p.vel, p.pid, b.geometry.first_pid, b.geometry.offsets, x, rot, v,
+                   omega, run.work.normals, b.geometry.normals)
+
+
+def couple_bodies(run: Run, dt: float) -> None:
+    """Fluid wrench of the last interaction on each body -> its dynamics advance dt."""
+    p = run.p
+    for b, scratch in zip(run.bodies, run.wrench_scratch):
+        x = b.pose()[0]
+        wrench = body_wrench(p.pos, run.work.acc, p.mass, p.pid, b.geometry.first_pid,
+                             b.geometry.n, x, scratch)
+        b.advance(wrench, dt, run.t)
+
+
 def forces(run: Run, pos, vel, rho) -> float:
     """EOS then the interaction loop at (pos, vel, rho); returns the max sound speed."""
     o, w, p, g = run.opts, run.work, run.p, run.grid
     rmax = pressure_pass(rho, o.rho0, run.b, o.gamma, w.p_rho2)
     run.interact(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.cell, w.cell_start, g.ncell,
-                 run.prm, w.acc, w.drho, w.xsph, w.mu_max)
+                 run.prm, w.normals, w.acc, w.drho, w.xsph, w.mu_max)
     return o.c0 * (rmax / o.rho0) ** (0.5 * (o.gamma - 1.0))
 
 
@@ -169,6 +203,8 @@ def step(run: Run) -> float:
     """Advance one symplectic step; returns dt."""
     o = run.opts
     sort_by_cell(run)
+    if run.bodies:
+        place_bodies(run)  # also rotates the normals into the new particle order
     p, w = run.p, run.work
     c_max = forces(run, p.pos, p.vel, p.rho)
     a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)
@@ -189,6 +225,9 @@ def step(run: Run) -> float:
     forces(run, w.pos_h, w.vel_h, w.rho_h)
     corrector(p.pos, p.vel, p.rho, w.acc, w.drho, w.xsph, w.rho_h, p.kind, run.gravity,
               o.rho0, dt)
+    if run.bodies:
+        couple_bodies(run, dt)  # loads at n+1/2 -> body pose at n+1
+        place_bodies(run)
     run.t += dt
     run.step += 1
     run.dt = dt
@@ -228,7 +267,7 @@ def check(run: Run) -> None:
 
 
 def _kind(k) -> str:
-    return "fluid" if k == FLUID else "wall"
+    return ("fluid", "wall", "body")[int(k)]
 
 
 def advance(run: Run, t_end: float, output_dt: Optional[float] = None,

@@ -4,6 +4,8 @@ Conventions: x_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = F x_ij (F <= 0, s
 so x_ij . grad_i W_ij = F r2 and v_ij . grad_i W_ij = F (v_ij . x_ij). eta2 = 0.01 h^2 keeps
 1/r2 finite. Equation numbers are those of Woodgate et al., ERF 2013 ("paper").
 """
+import math
+
 from numba import njit
 
 
@@ -82,3 +84,35 @@ def xsph_coefficient(eps, m_j, rho_i, rho_j, w):
     Returned as the scalar k with the correction += k v_ji.
     """
     return eps * m_j * w / (0.5 * (rho_i + rho_j))
+
+
+@njit(cache=True)
+def repulsive_force(psi, xi, dp, h, c0, eps):
+    """Monaghan & Kos 1999 boundary force per unit fluid mass, along the boundary normal:
+    f = R(psi) P(xi) eps, R = A (1 - q)/sqrt(q), q = psi/(2h), A = 0.01 c0^2 / h,
+    P = (1 + cos(2 pi xi / dp)) / 2 for xi < dp (so the force is smooth along a wall of spacing dp).
+    psi is the fluid particle's distance along the normal, xi across it. A fluid particle on or
+    behind the boundary particle (psi <= 0.02 h) gets the force of psi = 0.02 h, pushing it out.
+    """
+    q = max(psi, 0.02 * h) / (2.0 * h)
+    if q >= 1.0 or xi >= dp:
+        return 0.0
+    r = 0.01 * c0 * c0 / h * (1.0 - q) / math.sqrt(q)
+    return r * 0.5 * (1.0 + math.cos(2.0 * math.pi * xi / dp)) * eps
+
+
+@njit(cache=True)
+def repulsive_epsilon(z_rel, depth, u_perp, c0):
+    """Monaghan-Kos correction eps(z, u_perp) = eps(z) + eps(u_perp) (SPHysics user guide):
+    the force grows with the local hydrostatic pressure (z_rel: height above still water, depth:
+    still-water depth) and with the approach speed u_perp < 0 along the normal."""
+    if z_rel >= 0.0:
+        ez = 0.02
+    elif -z_rel <= depth:
+        ez = -z_rel / depth + 0.02
+    else:
+        ez = 1.0
+    eu = 0.0
+    if u_perp < 0.0:
+        eu = min(20.0 * -u_perp / c0, 1.0)
+    return ez + eu

@@ -1,0 +1,24 @@
+"""Measurements on a particle state: free-surface level, fluid mass."""
+import numpy as np
+
+from .interaction import FLUID
+
+
+def free_surface_level(pos, kind, dp, exclude_lo=None, exclude_hi=None) -> float:
+    """Still-water level [m]: the median over dp-wide fluid columns of the highest particle,
+    plus dp/2 (a particle stands for a cell of side dp). Columns whose horizontal position is
+    inside [exclude_lo, exclude_hi] (e.g. around a body) are left out."""
+    fluid = kind == FLUID
+    horiz, z = pos[:-1, fluid], pos[-1, fluid]
+    keep = np.ones(z.size, bool)
+    if exclude_lo is not None:
+        keep = ~np.all((horiz >= np.asarray(exclude_lo)[:, None]) &
+                       (horiz <= np.asarray(exclude_hi)[:, None]), axis=0)
+    cols = np.floor(horiz[:, keep] / dp).astype(np.int64)
+    if cols.size == 0:
+        raise ValueError("no fluid columns outside the excluded region")
+    key = cols[0] if cols.shape[0] == 1 else cols[0] * 1_000_003 + cols[1]
+    order = np.lexsort((z[keep], key))
+    key_sorted = key[order]
+    last = np.r_[key_sorted[1:] != key_sorted[:-1], True]
+    return float(np.median(z[keep][order][last]) + 0.5 * dp)
