@@ -25,16 +25,37 @@ def _cmd_scene_show(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .simulate import run_scene, summary
     overrides = {"sph.dp": args.dp} if args.dp else {}
     if args.end:
         overrides["time.end"] = args.end
-    scene = load_scene(args.scene or DEFAULT_SCENE, overrides)
+    name = args.scene or DEFAULT_SCENE
+    scene = load_scene(name, overrides)
     print(f"scene {scene.name}: {scene.dim}D, dp = {scene.sph.dp:g} m, "
           f"~{scene.particle_estimate():,} particles, to t = {scene.time.end:g} s")
-    print("components: sph (in-process fluid solver)")
-    run = run_scene(scene)
-    print(summary(run))
+    if args.in_process:
+        from .simulate import run_scene, summary
+        print("components: sph (in-process fluid solver" + (", in-process bodies)" if scene.bodies else ")"))
+        run = run_scene(scene)
+        print(summary(run))
+        for b in run.bodies:
+            print(f"body        x = {b.state.x.round(4).tolist()} m, v = {b.state.v.round(4).tolist()} m/s")
+        return 0
+    from .launcher import components_of, launch
+    print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
+    res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline, router=args.router or "")
+    if not res.ok:
+        print(f"ditch: run failed: {res.message}", file=sys.stderr)
+        print(f"log (readable up to the failure): {res.log}", file=sys.stderr)
+        return 4
+    print(res.message)
+    if res.final_state is not None:
+        s = res.final_state
+        print(f"body        step {s.step}, t = {s.sim_time:.4f} s, x = "
+              f"[{s.position.x:.4f}, {s.position.y:.4f}, {s.position.z:.4f}] m, v = "
+              f"[{s.velocity.x:.4f}, {s.velocity.y:.4f}, {s.velocity.z:.4f}] m/s")
+    size = res.log.stat().st_size
+    print(f"log         {res.log} ({size / 1e6:.2f} MB, {size / 1e6 / max(res.progress.get('sim_time', 0), 1e-9):.2f} MB "
+          f"per simulated second); run wall time {res.wall_s:.1f} s")
     return 0
 
 
@@ -46,7 +67,10 @@ def _cmd_validate(args) -> int:
     for dp in args.dp or []:
         if not dp > 0:
             raise SceneError(f"validate: --dp must be positive, got {dp}")
-    result = CASES[args.case](args.dp, quiet=args.json)
+    extra = {"plot": args.plot} if args.plot else {}
+    if extra and args.case != "cube-drop-2d":
+        raise SceneError(f"validate: --plot is available for cube-drop-2d, not {args.case}")
+    result = CASES[args.case](args.dp, quiet=args.json, **extra)
     print(json.dumps(result) if args.json else format_table(result))
     return 0 if result["passed"] else 1
 
@@ -64,12 +88,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scene", nargs="?", help="built-in scene name or TOML path")
     run.add_argument("--dp", type=float, help="override sph.dp [m]")
     run.add_argument("--end", type=float, help="override time.end [s]")
+    run.add_argument("--in-process", action="store_true",
+                     help="solve fluid and bodies in this process (no Zenoh, no log)")
+    run.add_argument("--out", default="out", help="folder for the run's log (default: out/)")
+    run.add_argument("--deadline", type=float, default=10.0,
+                     help="abort when a step takes longer than this [s] (default 10)")
+    run.add_argument("--router", help="connect every service to this Zenoh router endpoint, "
+                                      "e.g. tcp/10.0.0.5:7447, instead of the launcher's own")
     run.set_defaults(func=_cmd_run)
     val = sub.add_parser("validate", help="run a validation case against its reference")
     val.add_argument("case", help="hydrostatic | dam-break-2d | buoyancy-tables | "
                                   "floating-cube-2d | floating-cube-3d | cube-drop-2d")
     val.add_argument("--dp", type=float, nargs="+", help="resolutions [m] (default: the case's)")
     val.add_argument("--json", action="store_true", help="print one JSON object")
+    val.add_argument("--plot", help="write the case's figure to this PNG (cube-drop-2d)")
     val.set_defaults(func=_cmd_validate)
     return ap
 

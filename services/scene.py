@@ -70,6 +70,14 @@ class TimeConfig:
 
 
 @dataclass(frozen=True)
+class RotorConfig:
+    """A rotor acting on the (first) body: a model name and its parameters."""
+    model: str = "constant-fraction"
+    fraction: float = 2.0 / 3.0
+    allow_above_cap: bool = False
+
+
+@dataclass(frozen=True)
 class Scene:
     name: str
     description: str
@@ -81,6 +89,7 @@ class Scene:
     domain_top: float  # [m] the domain extends from below the floor to this height
     source: str = ""
     bodies: tuple = ()
+    rotor: Optional["RotorConfig"] = None
 
     @property
     def dim(self) -> int:
@@ -125,7 +134,7 @@ _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_mi
              "end", "output_every", "nu"}
 _NON_NEGATIVE = {"delta", "alpha", "xsph"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
-             "domain_top", "body"}
+             "domain_top", "body", "rotor"}
 DOFS = {2: ("x", "z", "rotation"), 3: ("x", "y", "z", "roll", "pitch", "yaw")}
 
 
@@ -216,6 +225,22 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
         body_lattice=_scalar(src, "boundary.body_lattice", bnd.get("body_lattice", "support"),
                              str, LATTICES))
     bodies = _parse_bodies(src, data.get("body", []), size)
+    rotor = None
+    if "rotor" in data:
+        rt = data["rotor"]
+        _check_keys(src, "rotor", rt, {"model", "fraction", "allow_above_cap"})
+        if not bodies:
+            raise _err(src, "rotor", "a rotor needs a [[body]] to act on")
+        above = rt.get("allow_above_cap", False)
+        if not isinstance(above, bool):
+            raise _err(src, "rotor.allow_above_cap", f"expected true or false, got {above!r}")
+        rotor = RotorConfig(model=_scalar(src, "rotor.model", rt.get("model", "constant-fraction"),
+                                          str, ("constant-fraction",)),
+                            fraction=_scalar(src, "rotor.fraction", rt.get("fraction", 2.0 / 3.0), float),
+                            allow_above_cap=above)
+        if rotor.fraction > 2.0 / 3.0 + 1e-12 and not above:
+            raise _err(src, "rotor.fraction", f"{rotor.fraction} exceeds the 2/3 of 14 CFR 29.563; "
+                       f"set rotor.allow_above_cap = true to override")
 
     tm = data.get("time", {})
     _check_keys(src, "time", tm, {"end", "output_every"})
@@ -247,7 +272,7 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
     scene = Scene(name=_scalar(src, "name", data.get("name", Path(src).stem), str),
                   description=_scalar(src, "description", data.get("description", ""), str),
                   tank_size=size, fluid=tuple(fluid), boundary=boundary, sph=opts,
-                  time=time_cfg, domain_top=domain_top, source=src, bodies=bodies)
+                  time=time_cfg, domain_top=domain_top, source=src, bodies=bodies, rotor=rotor)
     check_memory(scene)
     return scene
 
@@ -351,7 +376,7 @@ def scene_to_dict(scene: Scene) -> dict:
         "sph": sph,
         "time": dataclasses.asdict(scene.time),
         "fluid": [{"min": list(b.min), "max": list(b.max)} for b in scene.fluid],
-    } | ({"body": [{k: (list(v) if isinstance(v, tuple) else v)
+    } | ({"rotor": dataclasses.asdict(scene.rotor)} if scene.rotor else {}) | ({"body": [{k: (list(v) if isinstance(v, tuple) else v)
                     for k, v in dataclasses.asdict(b).items() if v not in (0.0, ())}
                    for b in scene.bodies]} if scene.bodies else {})
 

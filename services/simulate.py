@@ -31,8 +31,21 @@ def rigid_body_of(cfg: BodyConfig, dim: int):
     return body, rigid_body.initial_state(x3, v=v3)
 
 
-def _add_bodies(scene: Scene, p: Particles):
-    """Remove the fluid inside each body, append its particles; returns (particles, links)."""
+def rotor_of(scene: Scene, body: "rigid_body.Body"):
+    """The scene's rotor model as a callable (t, state) -> (force, moment), or None."""
+    if scene.rotor is None:
+        return None
+    from rotor import make_model
+    g = float(np.linalg.norm(scene.sph.gravity))
+    model = make_model(scene.rotor.model, {"fraction": scene.rotor.fraction,
+                                           "allow_above_cap": scene.rotor.allow_above_cap,
+                                           "weight": body.props.mass * g})
+    return lambda t, state: model.step(t, 0.0, state)
+
+
+def _add_bodies(scene: Scene, p: Particles, link_factory=None):
+    """Remove the fluid inside each body, append its particles; returns (particles, links).
+    link_factory(geometry, body, state) makes the BodyLink (default: InProcessBody)."""
     o = scene.sph
     g = float(np.linalg.norm(o.gravity))
     b_eos = tait_b(o.rho0, o.c0, o.gamma)
@@ -57,22 +70,27 @@ def _add_bodies(scene: Scene, p: Particles):
                                pid=np.arange(next_pid, next_pid + k, dtype=np.int32)))
         next_pid += k
         body, state = rigid_body_of(cfg, scene.dim)
-        links.append(InProcessBody(geom, body, state, o.gravity, scene.dim))
+        if link_factory is not None:
+            links.append(link_factory(geom, body, state))
+        else:
+            rotor = rotor_of(scene, body) if not links else None
+            links.append(InProcessBody(geom, body, state, o.gravity, scene.dim, rotor))
     parts[0] = Particles(*(a[..., keep] for a in p))
     merged = Particles(*(np.ascontiguousarray(np.concatenate(arrs, axis=-1))
                          for arrs in zip(*parts)))
     return merged, links
 
 
-def build_run(scene: Scene) -> Run:
-    """Particles of the scene on its lattice (and its bodies, coupled in-process), ready to step."""
+def build_run(scene: Scene, link_factory=None) -> Run:
+    """Particles of the scene on its lattice (and its bodies, coupled in-process unless
+    link_factory makes other links), ready to step."""
     o = scene.sph
     g = float(np.linalg.norm(o.gravity))
     p = make_particles(scene.tank_size, [(b.min, b.max) for b in scene.fluid], o.dp,
                        scene.wall_layers, o.rho0, o.c0, o.gamma, g, scene.boundary.fill)
     links = []
     if scene.bodies:
-        p, links = _add_bodies(scene, p)
+        p, links = _add_bodies(scene, p, link_factory)
     lo, hi = scene.domain()
     return prepare(p, o, lo, hi, bodies=links)
 
@@ -110,10 +128,11 @@ class Progress:
 def summary(run: Run) -> str:
     p = run.p
     fluid = p.kind == FLUID
+    n_body = int((p.kind == BODY).sum())
     ps = p.n * run.wall_steps / run.wall_s if run.wall_s > 0 else 0.0
     mass = float(p.mass[fluid].sum())
     return "\n".join([
-        f"particles   {p.n} ({int(fluid.sum())} fluid, {int((~fluid).sum())} wall)",
+        f"particles   {p.n} ({int(fluid.sum())} fluid, {p.n - int(fluid.sum()) - n_body} wall, {n_body} body)",
         f"sim time    {run.t:.4f} s in {run.step} steps (last dt {run.dt:.3e} s, {run.dt_limit} limit)",
         f"wall time   {run.wall_s:.2f} s stepping, {ps:,.0f} particle-steps/s",
         f"fluid mass  {mass:.6g} kg (total mass change since start {p.mass.sum() - run.mass0:.1e} kg)",

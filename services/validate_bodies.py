@@ -83,7 +83,7 @@ def floating_cube(name, dps, quiet=False) -> dict:
         draft = cfg.body_mass / (scene.sph.rho0 * math.prod(cfg.size[:-1]))
         target = 0.5 * height - draft  # CG above the free surface at equilibrium
         t, rel = [], []
-        margin = np.asarray(cfg.size[:-1]) / 2 + 4 * scene.sph.h
+        margin = np.asarray(cfg.size[:-1]) / 2 + 2 * dp  # the level is read away from the body
 
         def record(run):
             b = run.bodies[0]

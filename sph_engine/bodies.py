@@ -58,7 +58,7 @@ def box_surface(size, dp, layers=1, fill="exact"):
     # outward normal: the sum of the normals of the faces nearest the particle (corners: diagonal)
     gap = half[:, None] - np.abs(pts)
     nearest = gap <= depth[None, :] + tol
-    normals = np.where(nearest, np.sign(pts), 0.0)
+    normals = np.where(nearest, np.where(pts >= 0.0, 1.0, -1.0), 0.0)  # centre: any diagonal
     normals /= np.linalg.norm(normals, axis=0)
     return np.ascontiguousarray(pts), np.ascontiguousarray(normals)
 

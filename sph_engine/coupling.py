@@ -14,8 +14,6 @@ co-simulation service replaces it by a link that exchanges the same quantities o
 2D runs use the 3D library in the (x, z) plane: y, roll and yaw are held, and a 2D angle theta
 (x towards z) is minus the pitch about +y.
 """
-from typing import Optional
-
 import numpy as np
 
 import rigid_body
@@ -24,37 +22,65 @@ from rigid_body import quaternion as quat
 from .bodies import BodyParticles
 
 
+def angular_velocity_world(state: rigid_body.BodyState) -> np.ndarray:
+    return quat.to_matrix(state.q) @ state.omega
+
+
+def pose_from(x, q, v, omega_w, dim: int):
+    """(x, R, v, w) in the SPH dimension from 3D world quantities (what BodyState carries)."""
+    r = quat.to_matrix(q)
+    if dim == 2:
+        return (x[[0, 2]], np.ascontiguousarray(r[np.ix_([0, 2], [0, 2])]), v[[0, 2]],
+                np.array([-omega_w[1]]))
+    return x, r, v, omega_w
+
+
+def pose_in_dim(state: rigid_body.BodyState, dim: int):
+    """(x, R, v, w) of a 3D rigid-body state in the SPH dimension."""
+    return pose_from(state.x, state.q, state.v, angular_velocity_world(state), dim)
+
+
+def wrench_to_3d(wrench, dim: int):
+    """SPH-dimension wrench -> 3D force and moment (world)."""
+    if dim == 2:
+        fx, fz, m = wrench
+        return np.array([fx, 0.0, fz]), np.array([0.0, -m, 0.0])
+    return np.asarray(wrench[:3], float), np.asarray(wrench[3:], float)
+
+
+def gravity_3d(gravity, dim: int) -> np.ndarray:
+    g = np.asarray(gravity, float)
+    return np.array([g[0], 0.0, g[1]]) if dim == 2 else g
+
+
+def body_loads(body: rigid_body.Body, fluid_force, g3, rotor_force=None) -> np.ndarray:
+    """Total force on the body [N, world]: fluid + weight (+ rotor). One formula for the
+    in-process link and the body service, so both give bit-identical trajectories."""
+    total = fluid_force + body.props.mass * g3
+    if rotor_force is not None:
+        total = total + rotor_force
+    return total
+
+
 class InProcessBody:
-    """A floating body integrated in the SPH process. gravity: SPH-dimension vector [m/s^2]."""
+    """A floating body integrated in the SPH process. gravity: SPH-dimension vector [m/s^2].
+    rotor: optional callable (t, state) -> (force, moment) in world coordinates."""
 
     def __init__(self, geometry: BodyParticles, body: rigid_body.Body,
-                 state: rigid_body.BodyState, gravity, dim: int):
+                 state: rigid_body.BodyState, gravity, dim: int, rotor=None):
         self.geometry, self.body, self.state, self.dim = geometry, body, state, dim
-        g = np.asarray(gravity, float)
-        self.g3 = np.array([g[0], 0.0, g[1]]) if dim == 2 else g
+        self.g3 = gravity_3d(gravity, dim)
+        self.rotor = rotor
         self.history = []  # (t, x, v, acc, fluid force): what a user plots
 
     def pose(self):
-        s = self.state
-        r = quat.to_matrix(s.q)
-        omega_w = r @ s.omega
-        if self.dim == 2:
-            return (s.x[[0, 2]], np.ascontiguousarray(r[np.ix_([0, 2], [0, 2])]), s.v[[0, 2]],
-                    np.array([-omega_w[1]]))
-        return s.x, r, s.v, omega_w
+        return pose_in_dim(self.state, self.dim)
 
-    def wrench3(self, wrench):
-        """SPH-dimension wrench -> 3D force and moment (world)."""
-        if self.dim == 2:
-            fx, fz, m = wrench
-            return np.array([fx, 0.0, fz]), np.array([0.0, -m, 0.0])
-        return np.asarray(wrench[:3]), np.asarray(wrench[3:])
-
-    def advance(self, wrench, dt: float, t: float, extra_force: Optional[np.ndarray] = None):
-        f, m = self.wrench3(wrench)
-        total = f + self.body.props.mass * self.g3
-        if extra_force is not None:
-            total = total + extra_force
-        self.state = rigid_body.step(self.state, self.body, total, m, dt)
+    def advance(self, wrench, dt: float, t: float):
+        f, m = wrench_to_3d(wrench, self.dim)
+        rf, rm = self.rotor(t, self.state) if self.rotor is not None else (None, None)
+        total = body_loads(self.body, f, self.g3, rf)
+        moment = m if rm is None else m + rm
+        self.state = rigid_body.step(self.state, self.body, total, moment, dt)
         self.history.append((t + dt, self.state.x.copy(), self.state.v.copy(),
                              self.state.acc.copy(), f))

@@ -29,3 +29,42 @@ def test_dam_break_leads_experiment_and_respects_shallow_water_speed(dam_break):
     "1.6 <= T <= 3. See issue 2 notes; strict, so a fix shows up as XPASS"))
 def test_dam_break_front_gate(dam_break):
     assert dam_break["passed"], dam_break
+
+
+def test_floating_cube_2d_equilibrium_within_half_dp():
+    from services.validate_bodies import floating_cube_2d
+    res = floating_cube_2d([1.0, 0.5], quiet=True)
+    assert res["passed"], res
+
+
+def test_floating_cube_3d_equilibrium_within_half_dp():
+    from services.validate_bodies import floating_cube_3d
+    res = floating_cube_3d([2.0], quiet=True)
+    assert res["passed"], res
+
+
+def test_cube_drop_dbc_oscillates_more_than_repulsive(tmp_path):
+    from services.validate_bodies import cube_drop_2d
+    res = cube_drop_2d(quiet=True, plot=str(tmp_path / "drop.png"))
+    assert res["passed"], res
+    assert (tmp_path / "drop.png").stat().st_size > 10_000
+    dbc, rep = res["runs"]
+    assert dbc["velocity_oscillation_rms"] > 2 * rep["velocity_oscillation_rms"]
+
+
+@pytest.mark.parametrize("added_mass", [0.0, 25.0])
+def test_light_body_explicit_coupling_stays_bounded(added_mass):
+    """A 100 kg/m^3 body (mass 25 kg/m, added mass of the same order) dropped with explicit
+    coupling: measured stable with and without stabilisation (issue 3 notes)."""
+    import numpy as np
+    from services.scene import load_scene
+    from services.simulate import build_run
+    from sph_engine.solver import advance
+    scene = load_scene("cube-drop-2d", {"body": [{"size": [0.5, 0.5], "center": [2.0, 2.25],
+                                                  "density": 100.0, "added_mass": added_mass}],
+                                        "time.end": 1.0, "sph.dp": 0.05})
+    run = build_run(scene)
+    advance(run, 1.0)
+    a = np.array([h[3][2] for h in run.bodies[0].history])
+    assert np.all(np.isfinite(a)) and np.abs(a).max() < 2000.0
+    assert abs(run.bodies[0].state.v[2]) < 3.5

@@ -1,0 +1,69 @@
+"""The 6-DOF fuselage dynamics service: publishes body state k, waits for the fluid (and rotor)
+loads of step k, integrates to k+1 with the dt the SPH service chose."""
+import sys
+
+import rigid_body
+import schemas
+from sph_engine.coupling import angular_velocity_world, body_loads, gravity_3d
+
+from . import keys
+from .participant import Aborted, Participant
+from .scene import load_scene
+from .simulate import rigid_body_of
+
+
+def state_message(k: int, t: float, s: rigid_body.BodyState):
+    return schemas.BodyState(
+        step=k, sim_time=t, position=schemas.vec3(s.x), orientation=schemas.quat(s.q),
+        velocity=schemas.vec3(s.v), angular_velocity=schemas.vec3(angular_velocity_world(s)),
+        acceleration=schemas.vec3(s.acc), angular_acceleration=schemas.vec3(s.alpha))
+
+
+def frame_message(t: float, s: rigid_body.BodyState):
+    """The fuselage pose as a foxglove.FrameTransform (world -> body)."""
+    from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+    m = FrameTransform(parent_frame_id="world", child_frame_id="body")
+    m.timestamp.FromNanoseconds(int(t * 1e9))
+    m.translation.x, m.translation.y, m.translation.z = (float(v) for v in s.x)
+    m.rotation.w, m.rotation.x, m.rotation.y, m.rotation.z = (float(v) for v in s.q)
+    return m
+
+
+def main(config: dict) -> int:
+    part = Participant(config)
+    try:
+        scene = load_scene(config["scene"], config.get("overrides") or {})
+        body, state = rigid_body_of(scene.bodies[0], scene.dim)
+        g3 = gravity_3d(scene.sph.gravity, scene.dim)
+        pub = part.publisher("state")
+        frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame"))
+        sph_in = part.inbox("sph", "loads")
+        rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
+        part.announce()
+        part.wait_start(config.get("start_timeout_s", 120.0))
+        deadline = config.get("deadline_s", 10.0)
+        first = config.get("first_step_timeout_s", 300.0)
+        k, t, next_frame = 0, 0.0, 0.0
+        while True:
+            pub.put(schemas.encode(state_message(k, t, state)))
+            if t >= next_frame:
+                frames.put(frame_message(t, state).SerializeToString())
+                next_frame += scene.time.output_every
+            loads = sph_in.take(k, first if k == 0 else deadline)
+            f, m = schemas.as_array(loads.force), schemas.as_array(loads.moment)
+            rf = None
+            if rotor_in is not None:
+                rl = rotor_in.take(k, deadline)
+                rf = schemas.as_array(rl.force)
+                m = m + schemas.as_array(rl.moment)
+            state = rigid_body.step(state, body, body_loads(body, f, g3, rf), m, loads.dt)
+            t = loads.sim_time + loads.dt
+            k += 1
+    except Aborted:
+        return 0 if part.stop_reason.startswith("stop") else 4
+    except Exception as e:
+        print(f"body: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    finally:
+        part.close()
+

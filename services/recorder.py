@@ -1,0 +1,113 @@
+"""The recorder: every message on the run's keys into one MCAP file.
+
+One channel per key, each schema written once (protobuf FileDescriptorSet), chunked with zstd,
+flushed every second so a crash loses at most the last second. log_time = run epoch + sim time
+[ns], sequence = step. The Zenoh callback only queues bytes; a writer thread does the rest.
+"""
+import json
+import queue
+import sys
+import threading
+import time
+
+from mcap.writer import CompressionType, Writer
+
+import schemas
+
+from . import keys
+from .participant import Participant
+
+FLUSH_EVERY_S = 1.0
+
+
+def _times(msg, epoch_ns: int):
+    """(log_time, sequence) of a decoded message."""
+    if hasattr(msg, "sim_time"):
+        return epoch_ns + int(round(msg.sim_time * 1e9)), int(getattr(msg, "step", 0))
+    if hasattr(msg, "timestamp"):
+        return epoch_ns + msg.timestamp.ToNanoseconds(), 0
+    return epoch_ns, 0
+
+
+class McapLog:
+    """An MCAP writer with one channel per key and one schema per message type."""
+
+    def __init__(self, path, metadata: dict):
+        self.f = open(path, "wb")
+        self.w = Writer(self.f, compression=CompressionType.ZSTD, chunk_size=1 << 20)
+        self.w.start(profile="", library="ditchsim")
+        self.w.add_metadata("ditchsim", {k: str(v) for k, v in metadata.items()})
+        self.schemas, self.channels = {}, {}
+        self.counts = {}
+
+    def write(self, key: str, data: bytes, log_time: int, sequence: int, cls) -> None:
+        if key not in self.channels:
+            name = cls.DESCRIPTOR.full_name
+            if name not in self.schemas:
+                self.schemas[name] = self.w.register_schema(
+                    name=name, encoding="protobuf", data=schemas.file_descriptor_set(cls))
+            self.channels[key] = self.w.register_channel(
+                topic=key, message_encoding="protobuf", schema_id=self.schemas[name])
+        self.w.add_message(self.channels[key], log_time=log_time, data=data,
+                           publish_time=time.time_ns(), sequence=sequence)
+        self.counts[key] = self.counts.get(key, 0) + 1
+
+    def flush(self):
+        self.w.flush()
+        self.f.flush()
+
+    def close(self):
+        self.w.finish()
+        self.f.close()
+
+
+def main(config: dict) -> int:
+    part = Participant(config)
+    q = queue.Queue()
+    sub = part.session.declare_subscriber(
+        keys.run_keys(part.run_id),
+        lambda s: q.put((str(s.key_expr), bytes(s.payload.to_bytes()))))
+    log = McapLog(config["log"], config.get("metadata", {}))
+    epoch = int(config.get("epoch_ns", time.time_ns()))
+    bad = []
+
+    def drain(timeout):
+        try:
+            k, data = q.get(timeout=timeout)
+        except queue.Empty:
+            return False
+        cls = keys.message_class(k)
+        if cls is None:
+            return True
+        try:
+            msg = schemas.decode(cls, data, k)
+        except schemas.DecodeError as e:
+            bad.append(str(e))
+            return True
+        lt, seq = _times(msg, epoch)
+        log.write(k, data, lt, seq, cls)
+        return True
+
+    try:
+        part.announce()
+        last_flush = time.monotonic()
+        while not part.stopped.is_set():
+            drain(0.1)
+            if time.monotonic() - last_flush >= FLUSH_EVERY_S:
+                log.flush()
+                last_flush = time.monotonic()
+        # grace for messages still in flight, then everything queued
+        end = time.monotonic() + 0.5
+        while drain(0.05) or time.monotonic() < end:
+            pass
+        return 0
+    finally:
+        try:
+            log.close()
+        except Exception as e:
+            print(f"recorder: could not finish the log: {e}", file=sys.stderr)
+        sub.undeclare()
+        if bad:
+            print(f"recorder: {len(bad)} undecodable message(s), first: {bad[0]}", file=sys.stderr)
+        print(json.dumps({"recorded": log.counts}), file=sys.stderr)
+        part.close()

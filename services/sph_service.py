@@ -1,0 +1,113 @@
+"""The SPH fluid service: steps the fluid, sends the fluid loads of step k, receives body state
+k+1 (serial explicit coupling; dt comes from the SPH CFL condition)."""
+import sys
+import time
+
+import numpy as np
+
+import schemas
+from sph_engine.coupling import pose_from, wrench_to_3d
+from sph_engine.interaction import FLUID
+from sph_engine.solver import advance, forces, sort_by_cell
+
+from . import keys
+from .participant import Aborted, Participant
+from .scene import load_scene
+from .simulate import build_run, summary
+
+
+class RemoteBody:
+    """BodyLink over Zenoh: advance() publishes the loads of step k and blocks until the body
+    service answers with the state of step k+1."""
+
+    def __init__(self, geometry, dim, inbox, loads_pub, deadline_s, first_deadline_s):
+        self.geometry, self.dim, self.inbox, self.pub = geometry, dim, inbox, loads_pub
+        self.deadline_s, self.k = deadline_s, 0
+        self.msg = None
+        self.receive(first_deadline_s)
+
+    def receive(self, timeout):
+        self.msg = self.inbox.take(self.k, timeout)
+
+    def pose(self):
+        m = self.msg
+        return pose_from(schemas.as_array(m.position), schemas.as_array(m.orientation),
+                         schemas.as_array(m.velocity), schemas.as_array(m.angular_velocity), self.dim)
+
+    def advance(self, wrench, dt, t):
+        f, mo = wrench_to_3d(wrench, self.dim)
+        self.pub.put(schemas.encode(schemas.Loads(step=self.k, sim_time=t, force=schemas.vec3(f),
+                                                  moment=schemas.vec3(mo), source="sph", dt=dt)))
+        self.k += 1
+        self.receive(self.deadline_s)
+
+
+def point_cloud(run):
+    """Fluid particles as a foxglove.PointCloud (float32 x, y, z; 2D runs in the x-z plane)."""
+    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+    p = run.p
+    fluid = p.kind == FLUID
+    xyz = np.zeros((int(fluid.sum()), 3), np.float32)
+    if p.dim == 2:
+        xyz[:, 0], xyz[:, 2] = p.pos[0, fluid], p.pos[1, fluid]
+    else:
+        xyz[:] = p.pos[:, fluid].T
+    msg = PointCloud(frame_id="world", point_stride=12, data=xyz.tobytes())
+    msg.timestamp.FromNanoseconds(int(run.t * 1e9))
+    for i, name in enumerate("xyz"):
+        msg.fields.add(name=name, offset=4 * i, type=PackedElementField.FLOAT32)
+    return msg
+
+
+def main(config: dict) -> int:
+    part = Participant(config)
+    try:
+        scene = load_scene(config["scene"], config.get("overrides") or {})
+        progress_pub = part.publisher("progress")
+        frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "sph", "particles"))
+        inbox = part.inbox("body", "state") if scene.bodies else None
+        loads_pub = part.publisher("loads") if scene.bodies else None
+        part.announce()
+        part.wait_start(config.get("start_timeout_s", 120.0))
+        deadline = config.get("deadline_s", 10.0)
+        first = config.get("first_step_timeout_s", 300.0)
+        links = []
+
+        def link(geometry, body, state):
+            links.append(RemoteBody(geometry, scene.dim, inbox, loads_pub, deadline, first))
+            return links[-1]
+
+        run = build_run(scene, link_factory=link if scene.bodies else None)
+        last = [0.0]
+
+        def report(run, done=False, message=""):
+            progress_pub.put(schemas.encode(schemas.Progress(
+                step=run.step, sim_time=run.t, end_time=scene.time.end, particles=run.p.n,
+                wall_s=run.wall_s, done=done, message=message)))
+
+        def on_output(run):
+            frames.put(point_cloud(run).SerializeToString())
+
+        def progress(run):
+            part.raise_if_stopped()
+            report(run)
+
+        advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
+                progress=progress)
+        report(run, done=True, message=summary(run))
+        # stay until the launcher says stop, so the recorder has everything
+        part.stopped.wait(30.0)
+        return 0
+    except Aborted:
+        return 0 if part.stop_reason.startswith("stop") else 4
+    except Exception as e:  # report the reason to the launcher, then exit non-zero
+        try:
+            progress_pub.put(schemas.encode(schemas.Progress(done=True, message=f"error: {e}")))
+            time.sleep(0.2)
+        except Exception:
+            pass
+        print(f"sph: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    finally:
+        part.close()

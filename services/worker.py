@@ -1,0 +1,48 @@
+"""Process entry point of a service: python -m services.worker COMPONENT CONFIG_JSON."""
+import ctypes
+import json
+import os
+import signal
+import sys
+
+COMPONENTS = ("sph", "body", "rotor", "recorder")
+
+
+def die_with_parent(parent_pid) -> None:
+    """SIGKILL this process when the launcher dies (Linux PR_SET_PDEATHSIG), so a crashed or
+    killed launcher leaves no orphan; exit at once if it is already gone."""
+    if parent_pid is None:
+        return
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:
+        sys.exit(5)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2 or argv[0] not in COMPONENTS:
+        print(f"usage: python -m services.worker {{{'|'.join(COMPONENTS)}}} CONFIG_JSON",
+              file=sys.stderr)
+        return 2
+    config = json.loads(argv[1])
+    config["component"] = argv[0]
+    die_with_parent(config.get("parent_pid"))
+    if os.environ.get("DITCH_DUMP_STACKS_AFTER"):  # hang diagnosis: stacks to the service log
+        import faulthandler
+        faulthandler.dump_traceback_later(float(os.environ["DITCH_DUMP_STACKS_AFTER"]), repeat=True)
+    if argv[0] == "sph":
+        from .sph_service import main as run
+    elif argv[0] == "body":
+        from .body_service import main as run
+    elif argv[0] == "rotor":
+        from .rotor_service import main as run
+    else:
+        from .recorder import main as run
+    return run(config)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
