@@ -41,7 +41,9 @@ def main(config: dict) -> int:
         rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
         part.announce()
         part.wait_start(config.get("start_timeout_s", 120.0))
-        deadline = config.get("deadline_s", 10.0)
+        # the launcher judges deadlines; a service waits longer, so the launcher names the
+        # service that is late rather than the one left waiting
+        deadline = 2.0 * config.get("deadline_s", 10.0) + 5.0
         first = config.get("first_step_timeout_s", 300.0)
         k, t, next_frame = 0, 0.0, 0.0
         while True:

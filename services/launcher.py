@@ -207,6 +207,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     try:
         for comp in comps:  # recorder first: it must hear everything
             spawn(comp)
+        (run_dir / "pids.json").write_text(json.dumps({c: p.pid for c, (p, _) in procs.items()}))
         alive = set()
         t0 = time.monotonic()
         while alive != set(comps):

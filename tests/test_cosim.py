@@ -1,0 +1,180 @@
+"""The co-simulation stack end to end: real processes over real Zenoh, checked in the MCAP log
+with a plain MCAP reader (no project code to decode)."""
+import json
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from services.launcher import launch
+from services.scene import SceneError, load_scene
+from services.simulate import build_run
+from sph_engine.solver import advance
+
+
+def read_log(path, indexed=True):
+    """(topic -> [(sequence, log_time, decoded)], metadata) with only mcap + mcap-protobuf-support."""
+    out, meta = {}, {}
+    with open(path, "rb") as f:
+        # a torn file (no footer) is read front to back, as mcap's docs advise
+        reader = (make_reader if indexed else NonSeekingReader)(f, decoder_factories=[DecoderFactory()])
+        it = reader.iter_decoded_messages(log_time_order=False) if not indexed else reader.iter_decoded_messages()
+        try:
+            for schema, channel, message, decoded in it:
+                out.setdefault(channel.topic, []).append((message.sequence, message.log_time, decoded))
+        except Exception:
+            if indexed:  # a torn file (killed writer) ends in a partial record: stop there
+                raise
+        if indexed:
+            for m in reader.iter_metadata():
+                meta.update(m.metadata)
+    return out, meta
+
+
+def topic(log, name):
+    return next(v for k, v in log.items() if k.endswith(name))
+
+
+def test_end_to_end_every_step_once_in_order(tmp_path):
+    res = launch("floating-cube-2d", {"sph.dp": 1.0, "time.end": 0.3}, out_dir=str(tmp_path), quiet=True)
+    assert res.ok, res.message
+    assert res.components == ["recorder", "sph", "body"]
+    log, meta = read_log(res.log)
+    states, loads = topic(log, "/body/state"), topic(log, "/sph/loads")
+    n = res.progress["steps"]
+    assert [s for s, _, _ in states] == list(range(n + 1))
+    assert [m.step for _, _, m in states] == list(range(n + 1))
+    assert [m.step for _, _, m in loads] == list(range(n))
+    assert all(m.source == "sph" and m.dt > 0 for _, _, m in loads)
+    t0 = states[0][1]
+    assert all(abs((lt - t0) * 1e-9 - m.sim_time) < 1e-6 for _, lt, m in states)
+    assert {"scene", "git_commit", "run_id", "version.numba"} <= set(meta)
+    assert "floating-cube-2d" in meta["scene"]
+    assert topic(log, "/sph/particles")  # Foxglove PointCloud frames
+    assert all(k.startswith(f"ditch/{res.run_id}/") for k in log)
+
+
+def test_cosim_trajectory_equals_in_process(tmp_path):
+    over = {"sph.dp": 0.08, "time.end": 0.4}  # through the water impact at t = 0.32 s
+    run = build_run(load_scene("cube-drop-2d", over))
+    advance(run, 0.4)
+    ref = run.bodies[0].state
+    res = launch("cube-drop-2d", over, out_dir=str(tmp_path), quiet=True)
+    assert res.ok, res.message
+    s = res.final_state
+    x = np.array([s.position.x, s.position.y, s.position.z])
+    v = np.array([s.velocity.x, s.velocity.y, s.velocity.z])
+    assert s.step == run.step
+    assert np.allclose(x, ref.x, rtol=1e-9, atol=0) and np.allclose(v, ref.v, rtol=1e-9, atol=1e-12)
+
+
+def test_rotor_runs_only_when_the_scene_has_one(tmp_path):
+    scene = tmp_path / "rotor.toml"
+    base = open(os.path.join(os.path.dirname(__file__), "..", "services", "scenes", "cube-drop-2d.toml")).read()
+    scene.write_text(base.replace('name = "cube-drop-2d"', 'name = "cube-drop-rotor"')
+                     + '\n[rotor]\nmodel = "constant-fraction"\nfraction = 0.5\n')
+    over = {"sph.dp": 0.08, "time.end": 0.1}
+    run = build_run(load_scene(str(scene), over))
+    advance(run, 0.1)
+    res = launch(str(scene), over, out_dir=str(tmp_path), quiet=True)
+    assert res.ok, res.message
+    assert res.components == ["recorder", "sph", "body", "rotor"]
+    z = res.final_state.position.z
+    assert z == pytest.approx(run.bodies[0].state.x[2], rel=1e-9)
+    # half the weight carried: the free fall is at g/2
+    t = res.final_state.sim_time
+    assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-9)
+    log, _ = read_log(res.log)
+    assert all(m.source == "rotor" for _, _, m in topic(log, "/rotor/loads"))
+
+
+def test_bad_scene_is_refused_before_any_process(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[tank]\nsize = [1.0, 1.0]\n")
+    with pytest.raises(SceneError, match="fluid: missing"):
+        launch(str(bad), out_dir=str(tmp_path / "out"), quiet=True)
+    assert not (tmp_path / "out").exists()
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is not alive
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def _run_and_hurt(tmp_path, victim, sig, deadline_s=10.0):
+    out = tmp_path / victim
+    box = {}
+    th = threading.Thread(target=lambda: box.update(res=launch(
+        "floating-cube-2d", {"sph.dp": 1.0, "time.end": 30.0}, out_dir=str(out), quiet=True,
+        deadline_s=deadline_s)))
+    th.start()
+    pids = None
+    t_end = time.monotonic() + 60
+    while time.monotonic() < t_end and pids is None:
+        files = list(out.glob("*/pids.json"))
+        if files:
+            pids = json.loads(files[0].read_text())
+        time.sleep(0.1)
+    assert pids, "the launcher did not start its services"
+    time.sleep(4.0)  # well into the run (and past a recorder flush)
+    os.kill(pids[victim], sig)
+    t_kill = time.monotonic()
+    th.join(60)
+    elapsed = time.monotonic() - t_kill
+    res = box["res"]
+    return res, elapsed, pids
+
+
+@pytest.mark.parametrize("victim", ["sph", "body", "recorder"])
+def test_kill_9_stops_the_run_naming_the_service(tmp_path, victim):
+    res, elapsed, pids = _run_and_hurt(tmp_path, victim, signal.SIGKILL)
+    assert not res.ok and res.failed == victim, res.message
+    assert victim in res.message
+    assert elapsed < 5.0
+    assert not any(_alive(p) for p in pids.values())
+    log, _ = read_log(res.log, indexed=victim != "recorder")
+    steps = [m.step for _, _, m in topic(log, "/body/state")]
+    assert steps == list(range(len(steps))) and len(steps) > 10
+
+
+def test_hung_service_misses_the_deadline(tmp_path):
+    res, elapsed, pids = _run_and_hurt(tmp_path, "body", signal.SIGSTOP, deadline_s=2.0)
+    assert not res.ok and res.failed == "body" and "deadline" in res.message, res.message
+    assert elapsed < 2.0 + 5.0
+    assert not any(_alive(p) for p in pids.values())
+    log, _ = read_log(res.log)
+    steps = [m.step for _, _, m in topic(log, "/body/state")]
+    assert steps == list(range(len(steps)))
+
+
+def test_two_runs_at_once_do_not_meet(tmp_path):
+    results = {}
+
+    def one(name):
+        results[name] = launch("floating-cube-2d", {"sph.dp": 1.0, "time.end": 0.2},
+                               out_dir=str(tmp_path / name), quiet=True)
+
+    ths = [threading.Thread(target=one, args=(n,)) for n in ("a", "b")]
+    for t in ths:
+        t.start()
+    for t in ths:
+        t.join(120)
+    a, b = results["a"], results["b"]
+    assert a.ok and b.ok and a.run_id != b.run_id
+    for r in (a, b):
+        log, _ = read_log(r.log)
+        assert all(k.startswith(f"ditch/{r.run_id}/") for k in log)
+        steps = [m.step for _, _, m in topic(log, "/body/state")]
+        assert steps == list(range(r.progress["steps"] + 1))
