@@ -11,9 +11,10 @@ symmetrically. Each sub-step is a rotation of L, so |L| is conserved to round-of
 is symplectic, so the kinetic energy error stays bounded over long runs, and the quaternion is
 renormalised after each product.
 """
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from . import quaternion as quat
 from .mass import MassProperties
@@ -47,6 +48,8 @@ class Body(NamedTuple):
     axes: np.ndarray           # (3, 3) columns: principal axes in body coordinates
     fixed: tuple = (False,) * 6
     added_mass: float = 0.0
+    q_axes: np.ndarray = np.array([1.0, 0.0, 0.0, 0.0])  # principal -> body rotation
+    free: np.ndarray = np.ones(6)                          # 1.0 where the DOF is free
 
 
 def make_body(props: MassProperties, fixed=(), added_mass: float = 0.0) -> Body:
@@ -60,25 +63,55 @@ def make_body(props: MassProperties, fixed=(), added_mass: float = 0.0) -> Body:
     moments, axes = np.linalg.eigh(props.inertia)
     if np.linalg.det(axes) < 0:
         axes[:, 2] *= -1.0
-    return Body(props, moments, axes, tuple(d in fixed for d in DOF_NAMES), float(added_mass))
+    held = tuple(d in fixed for d in DOF_NAMES)
+    return Body(props, moments, axes, held, float(added_mass), quat.from_matrix(axes),
+                np.array([0.0 if h else 1.0 for h in held]))
 
 
-def _free_rotation(q, l_p, moments, axes, dt):
+@njit(cache=True)
+def _free_rotation(q, l_p, moments, q_axes, dt):
     """Torque-free drift of (attitude q, principal-frame angular momentum l_p) over dt:
     symmetric composition R1(dt/2) R2(dt/2) R3(dt) R2(dt/2) R1(dt/2)."""
-    q_axes = quat.from_matrix(axes)  # principal -> body
-    qp = quat.multiply(q, q_axes)    # principal -> world
+    qp = quat.multiply(q, q_axes)  # principal -> world
+    l_p = l_p.copy()
     for k, h in ((0, 0.5), (1, 0.5), (2, 1.0), (1, 0.5), (0, 0.5)):
         angle = h * dt * l_p[k] / moments[k]
         i, j = (k + 1) % 3, (k + 2) % 3
         c, s = np.cos(angle), np.sin(angle)
         # L_p is constant in the world; in the rotating frame it turns by -angle about axis k
-        l_p = l_p.copy()
-        l_p[i], l_p[j] = c * l_p[i] + s * l_p[j], -s * l_p[i] + c * l_p[j]
+        li, lj = l_p[i], l_p[j]
+        l_p[i], l_p[j] = c * li + s * lj, -s * li + c * lj
         qp = quat.multiply(qp, quat.about_axis(k, angle))
     qp /= np.linalg.norm(qp)
-    q_new = quat.multiply(qp, np.array([q_axes[0], -q_axes[1], -q_axes[2], -q_axes[3]]))
+    conj = np.array([q_axes[0], -q_axes[1], -q_axes[2], -q_axes[3]])
+    q_new = quat.multiply(qp, conj)
     return q_new / np.linalg.norm(q_new), l_p
+
+
+@njit(cache=True)
+def _step_core(x0, q0, v0, omega0, acc0, force, moment, f_end, m_end, dt, m, ma, inertia,
+               moments, axes, q_axes, free):
+    free_t, free_r = free[:3], free[3:]
+    # translation: velocity Verlet; (m + Ma) a(n+1) = F + Ma a(n)
+    a0 = free_t * (force + ma * acc0) / (m + ma)
+    a1 = free_t * (f_end + ma * acc0) / (m + ma)
+    v_half = v0 * free_t + 0.5 * dt * a0
+    x = x0 + dt * v_half
+    v = v_half + 0.5 * dt * a1
+    # rotation: kick L (principal frame), drift exactly, kick
+    r = quat.to_matrix(q0)
+    to_p = axes.T.copy()  # body -> principal
+    omega_w = (r @ omega0) * free_r
+    l_p = to_p @ (inertia @ (r.T @ omega_w))
+    l_p = l_p + 0.5 * dt * (to_p @ (r.T @ (moment * free_r)))
+    q, l_p = _free_rotation(q0, l_p, moments, q_axes, dt)
+    r1 = quat.to_matrix(q)
+    l_p = l_p + 0.5 * dt * (to_p @ (r1.T @ (m_end * free_r)))
+    omega_b = axes @ (l_p / moments)
+    if free_r.min() < 1.0:  # project onto the free world axes
+        omega_b = r1.T @ ((r1 @ omega_b) * free_r)
+    alpha = (omega_b - omega0) / dt
+    return x, q, v, omega_b, a1, alpha
 
 
 def step(state: BodyState, body: Body, force, moment, dt: float,
@@ -93,34 +126,10 @@ def step(state: BodyState, body: Body, force, moment, dt: float,
     moment = np.asarray(moment, float)
     f_end = force if force_next is None else np.asarray(force_next, float)
     m_end = moment if moment_next is None else np.asarray(moment_next, float)
-    m, ma = body.props.mass, body.added_mass
-    free_t = ~np.array(body.fixed[:3])
-    free_r = ~np.array(body.fixed[3:])
-
-    def lin_acc(f):
-        return free_t * (f + ma * state.acc) / (m + ma)
-
-    # translation: velocity Verlet
-    a0, a1 = lin_acc(force), lin_acc(f_end)
-    v_half = state.v * free_t + 0.5 * dt * a0
-    x = state.x + dt * v_half
-    v = v_half + 0.5 * dt * a1
-
-    # rotation: kick L (principal frame), drift exactly, kick
-    r = quat.to_matrix(state.q)
-    to_p = body.axes.T  # body -> principal
-    i_b = body.props.inertia
-    omega_w = r @ state.omega * free_r  # world
-    l_p = to_p @ (i_b @ (r.T @ omega_w))
-    l_p = l_p + 0.5 * dt * (to_p @ (r.T @ (moment * free_r)))
-    q, l_p = _free_rotation(state.q, l_p, body.principal, body.axes, dt)
-    r1 = quat.to_matrix(q)
-    l_p = l_p + 0.5 * dt * (to_p @ (r1.T @ (m_end * free_r)))
-    omega_b = body.axes @ (l_p / body.principal)
-    if not free_r.all():  # project onto the free world axes
-        omega_b = r1.T @ ((r1 @ omega_b) * free_r)
-    alpha = (omega_b - state.omega) / dt
-    return BodyState(x, q, v, omega_b, a1, alpha)
+    out = _step_core(state.x, state.q, state.v, state.omega, state.acc, force, moment, f_end,
+                     m_end, float(dt), body.props.mass, body.added_mass, body.props.inertia,
+                     body.principal, body.axes, body.q_axes, body.free)
+    return BodyState(*out)
 
 
 def kinetic_energy(state: BodyState, body: Body) -> float:

@@ -164,8 +164,13 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     def spawn(comp):
         cfg = dict(base, log=str(log), metadata=metadata) if comp == "recorder" else base
         errf = open(run_dir / f"{comp}.log", "w")
+        # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
+        # a small machine that spin starves the body process the SPH is waiting for
+        env = dict(os.environ)
+        env.setdefault("GOMP_SPINCOUNT", "20000")
         procs[comp] = (subprocess.Popen([sys.executable, "-m", "services.worker", comp, json.dumps(cfg)],
-                                        stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd()), errf)
+                                        stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(),
+                                        env=env), errf)
 
     def tail(comp, n=5):
         try:

@@ -24,10 +24,14 @@ class RemoteBody:
         self.geometry, self.dim, self.inbox, self.pub = geometry, dim, inbox, loads_pub
         self.deadline_s, self.k = deadline_s, 0
         self.msg = None
+        self.wait_s = 0.0  # time spent waiting for the body: the exchange cost per step
         self.receive(first_deadline_s)
 
     def receive(self, timeout):
+        t0 = time.perf_counter()
         self.msg = self.inbox.take(self.k, timeout)
+        if self.k > 0:
+            self.wait_s += time.perf_counter() - t0
 
     def pose(self):
         m = self.msg
@@ -97,7 +101,11 @@ def main(config: dict) -> int:
 
         advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
                 progress=progress)
-        report(run, done=True, message=summary(run))
+        text = summary(run)
+        if links and run.step > 1:
+            text += (f"\nexchange    {1e3 * links[0].wait_s / (run.step - 1):.3f} ms per step "
+                     f"waiting for the body state ({100 * links[0].wait_s / max(run.wall_s, 1e-9):.1f} % of stepping)")
+        report(run, done=True, message=text)
         # stay until the launcher says stop, so the recorder has everything
         part.stopped.wait(30.0)
         return 0
