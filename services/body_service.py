@@ -1,13 +1,11 @@
 """The 6-DOF fuselage dynamics service: publishes body state k, waits for the fluid (and rotor)
 loads of step k, integrates to k+1 with the dt the SPH service chose."""
-import sys
-
 import rigid_body
 import schemas
 from sph_engine.coupling import angular_velocity_world, body_loads, gravity_3d
 
 from . import keys
-from .participant import Aborted, Participant
+from .participant import serve, service_deadline
 from .scene import load_scene
 from .simulate import rigid_body_of
 
@@ -30,42 +28,35 @@ def frame_message(t: float, s: rigid_body.BodyState):
 
 
 def main(config: dict) -> int:
-    part = Participant(config)
-    try:
-        scene = load_scene(config["scene"], config.get("overrides") or {})
-        body, state = rigid_body_of(scene.bodies[0], scene.dim)
-        g3 = gravity_3d(scene.sph.gravity, scene.dim)
-        pub = part.publisher("state")
-        frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame"))
-        sph_in = part.inbox("sph", "loads")
-        rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
-        part.announce()
-        part.wait_start(config.get("start_timeout_s", 120.0))
-        # the launcher judges deadlines; a service waits longer, so the launcher names the
-        # service that is late rather than the one left waiting
-        deadline = 2.0 * config.get("deadline_s", 10.0) + 5.0
-        first = config.get("first_step_timeout_s", 300.0)
-        k, t, next_frame = 0, 0.0, 0.0
-        while True:
-            pub.put(schemas.encode(state_message(k, t, state)))
-            if t >= next_frame:
-                frames.put(frame_message(t, state).SerializeToString())
-                next_frame += scene.time.output_every
-            loads = sph_in.take(k, first if k == 0 else deadline)
-            f, m = schemas.as_array(loads.force), schemas.as_array(loads.moment)
-            rf = None
-            if rotor_in is not None:
-                rl = rotor_in.take(k, deadline)
-                rf = schemas.as_array(rl.force)
-                m = m + schemas.as_array(rl.moment)
-            state = rigid_body.step(state, body, body_loads(body, f, g3, rf), m, loads.dt)
-            t = loads.sim_time + loads.dt
-            k += 1
-    except Aborted:
-        return 0 if part.stop_reason.startswith("stop") else 4
-    except Exception as e:
-        print(f"body: {type(e).__name__}: {e}", file=sys.stderr)
-        return 1
-    finally:
-        part.close()
+    return serve(config, _work)
 
+
+def _work(part) -> None:
+    config = part.config
+    scene = load_scene(config["scene"], config.get("overrides") or {})
+    body, state = rigid_body_of(scene.bodies[0], scene.dim)
+    g3 = gravity_3d(scene.sph.gravity, scene.dim)
+    pub = part.publisher("state")
+    frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame"))
+    sph_in = part.inbox("sph", "loads")
+    rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
+    part.announce()
+    part.wait_start(config.get("start_timeout_s", 120.0))
+    deadline = service_deadline(config)
+    first = config.get("first_step_timeout_s", 300.0)
+    k, t, next_frame = 0, 0.0, 0.0
+    while True:
+        pub.put(schemas.encode(state_message(k, t, state)))
+        if t >= next_frame:
+            frames.put(frame_message(t, state).SerializeToString())
+            next_frame += scene.time.output_every
+        loads = sph_in.take(k, first if k == 0 else deadline)
+        f, m = schemas.as_array(loads.force), schemas.as_array(loads.moment)
+        rf = None
+        if rotor_in is not None:
+            rl = rotor_in.take(k, deadline)
+            rf = schemas.as_array(rl.force)
+            m = m + schemas.as_array(rl.moment)
+        state = rigid_body.step(state, body, body_loads(body, f, g3, rf), m, loads.dt)
+        t = loads.sim_time + loads.dt
+        k += 1

@@ -44,9 +44,9 @@ def _cmd_run(args) -> int:
     print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
     res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline, router=args.router or "")
     if not res.ok:
-        print(f"ditch: run failed: {res.message}", file=sys.stderr)
+        print(f"ditch: run {'stopped' if res.unstable else 'failed'}: {res.message}", file=sys.stderr)
         print(f"log (readable up to the failure): {res.log}", file=sys.stderr)
-        return 4
+        return 3 if res.unstable else 4
     print(res.message)
     if res.final_state is not None:
         s = res.final_state

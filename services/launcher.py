@@ -36,6 +36,7 @@ class RunResult:
     components: list
     message: str = ""
     failed: str = ""          # the component that failed, if any
+    unstable: bool = False    # the fluid solve stopped on its stability guard
     last_step: int = -1
     wall_s: float = 0.0
     progress: dict = field(default_factory=dict)
@@ -247,7 +248,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
                      + (f" (exit code {code}): {tail(what)}" if code is not None else " (liveliness lost)"))
                 return result
             if kind == "done":
-                if what.startswith("error"):
+                if what.startswith(("error", "unstable")):
+                    result.unstable = what.startswith("unstable")
                     fail("sph", f"service 'sph' stopped: {what}")
                     return result
                 break

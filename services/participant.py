@@ -1,7 +1,7 @@
 """What every service process shares: its Zenoh session, liveliness token, run control, and
 inboxes that callbacks fill without blocking (a blocked callback stalls Zenoh's receive thread)."""
-import json
 import queue
+import sys
 import threading
 
 import zenoh
@@ -101,5 +101,26 @@ class Participant:
             pass
 
 
-def parse_config(text: str) -> dict:
-    return json.loads(text)
+def serve(config: dict, work, on_error=None) -> int:
+    """The life of a service process: open the session, run work(participant), close.
+    Exit codes: 0 finished or stopped by the launcher, 4 aborted by the launcher, 1 failed
+    (on_error(participant, exception) may report the failure first)."""
+    part = Participant(config)
+    try:
+        work(part)
+        return 0
+    except Aborted:
+        return 0 if part.stop_reason.startswith("stop") else 4
+    except Exception as e:
+        if on_error is not None:
+            on_error(part, e)
+        print(f"{part.component}: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    finally:
+        part.close()
+
+
+def service_deadline(config: dict) -> float:
+    """How long a service waits for a message. The launcher judges step deadlines; a service
+    waits longer, so the launcher names the service that is late, not the one left waiting."""
+    return 2.0 * config.get("deadline_s", 10.0) + 5.0

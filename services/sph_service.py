@@ -1,6 +1,5 @@
 """The SPH fluid service: steps the fluid, sends the fluid loads of step k, receives body state
 k+1 (serial explicit coupling; dt comes from the SPH CFL condition)."""
-import sys
 import time
 
 import numpy as np
@@ -8,10 +7,10 @@ import numpy as np
 import schemas
 from sph_engine.coupling import pose_from, wrench_to_3d
 from sph_engine.interaction import FLUID
-from sph_engine.solver import advance, forces, sort_by_cell
+from sph_engine.solver import StabilityError, advance
 
 from . import keys
-from .participant import Aborted, Participant
+from .participant import serve, service_deadline
 from .scene import load_scene
 from .simulate import build_run, summary
 
@@ -65,59 +64,57 @@ def point_cloud(run):
 
 
 def main(config: dict) -> int:
-    part = Participant(config)
+    return serve(config, _work, on_error=_report_error)
+
+
+def _report_error(part, e) -> None:
+    """Tell the launcher why the fluid solve stopped (an unstable run keeps its diagnostic)."""
+    kind = "unstable" if isinstance(e, StabilityError) else "error"
     try:
-        scene = load_scene(config["scene"], config.get("overrides") or {})
-        progress_pub = part.publisher("progress")
-        frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "sph", "particles"))
-        inbox = part.inbox("body", "state") if scene.bodies else None
-        loads_pub = part.publisher("loads") if scene.bodies else None
-        part.announce()
-        part.wait_start(config.get("start_timeout_s", 120.0))
-        # the launcher judges deadlines; a service waits longer, so the launcher names the
-        # service that is late rather than the one left waiting
-        deadline = 2.0 * config.get("deadline_s", 10.0) + 5.0
-        first = config.get("first_step_timeout_s", 300.0)
-        links = []
+        pub = part.publisher("progress")
+        pub.put(schemas.encode(schemas.Progress(done=True, message=f"{kind}: {e}")))
+        time.sleep(0.2)
+    except Exception:
+        pass
 
-        def link(geometry, body, state):
-            links.append(RemoteBody(geometry, scene.dim, inbox, loads_pub, deadline, first))
-            return links[-1]
 
-        run = build_run(scene, link_factory=link if scene.bodies else None)
-        last = [0.0]
+def _work(part) -> None:
+    config = part.config
+    scene = load_scene(config["scene"], config.get("overrides") or {})
+    progress_pub = part.publisher("progress")
+    frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "sph", "particles"))
+    inbox = part.inbox("body", "state") if scene.bodies else None
+    loads_pub = part.publisher("loads") if scene.bodies else None
+    part.announce()
+    part.wait_start(config.get("start_timeout_s", 120.0))
+    deadline = service_deadline(config)
+    first = config.get("first_step_timeout_s", 300.0)
+    links = []
 
-        def report(run, done=False, message=""):
-            progress_pub.put(schemas.encode(schemas.Progress(
-                step=run.step, sim_time=run.t, end_time=scene.time.end, particles=run.p.n,
-                wall_s=run.wall_s, done=done, message=message)))
+    def link(geometry, body, state):
+        links.append(RemoteBody(geometry, scene.dim, inbox, loads_pub, deadline, first))
+        return links[-1]
 
-        def on_output(run):
-            frames.put(point_cloud(run).SerializeToString())
+    run = build_run(scene, link_factory=link if scene.bodies else None)
 
-        def progress(run):
-            part.raise_if_stopped()
-            report(run)
+    def report(run, done=False, message=""):
+        progress_pub.put(schemas.encode(schemas.Progress(
+            step=run.step, sim_time=run.t, end_time=scene.time.end, particles=run.p.n,
+            wall_s=run.wall_s, done=done, message=message)))
 
-        advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
-                progress=progress)
-        text = summary(run)
-        if links and run.step > 1:
-            text += (f"\nexchange    {1e3 * links[0].wait_s / (run.step - 1):.3f} ms per step "
-                     f"waiting for the body state ({100 * links[0].wait_s / max(run.wall_s, 1e-9):.1f} % of stepping)")
-        report(run, done=True, message=text)
-        # stay until the launcher says stop, so the recorder has everything
-        part.stopped.wait(30.0)
-        return 0
-    except Aborted:
-        return 0 if part.stop_reason.startswith("stop") else 4
-    except Exception as e:  # report the reason to the launcher, then exit non-zero
-        try:
-            progress_pub.put(schemas.encode(schemas.Progress(done=True, message=f"error: {e}")))
-            time.sleep(0.2)
-        except Exception:
-            pass
-        print(f"sph: {type(e).__name__}: {e}", file=sys.stderr)
-        return 1
-    finally:
-        part.close()
+    def on_output(run):
+        frames.put(point_cloud(run).SerializeToString())
+
+    def progress(run):
+        part.raise_if_stopped()
+        report(run)
+
+    advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
+            progress=progress)
+    text = summary(run)
+    if links and run.step > 1:
+        text += (f"\nexchange    {1e3 * links[0].wait_s / (run.step - 1):.3f} ms per step "
+                 f"waiting for the body state ({100 * links[0].wait_s / max(run.wall_s, 1e-9):.1f} % of stepping)")
+    report(run, done=True, message=text)
+    # stay until the launcher says stop, so the recorder has everything
+    part.stopped.wait(30.0)

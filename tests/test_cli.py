@@ -43,13 +43,21 @@ def test_validate_json_shape():
     assert run["dp"] == 0.05 and run["particles"] > 0 and run["steps"] > 0
 
 
-def test_run_prints_summary():
-    r = ditch("run", "dam-break-2d", "--dp", "0.05", "--end", "0.05")
+def test_run_prints_summary(tmp_path):
+    r = ditch("run", "dam-break-2d", "--dp", "0.05", "--end", "0.05", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
-    assert "particle-steps/s" in r.stdout and "components: sph" in r.stdout
+    assert "particle-steps/s" in r.stdout and "components: recorder, sph" in r.stdout
+    assert "run.mcap" in r.stdout
 
 
 def test_stability_error_is_one_clear_line(tmp_path):
-    r = ditch("run", small_scene(tmp_path, "dt_fixed = 0.05", "[time]\nend = 2.0\n"))
+    r = ditch("run", small_scene(tmp_path, "dt_fixed = 0.05", "[time]\nend = 2.0\n"), "--out",
+              str(tmp_path))
     assert r.returncode == 3
     assert "run stopped" in r.stderr and "Likely cause" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_in_process_run(tmp_path):
+    r = ditch("run", "cube-drop-2d", "--dp", "0.1", "--end", "0.05", "--in-process")
+    assert r.returncode == 0, r.stderr
+    assert "in-process" in r.stdout and "body        x =" in r.stdout
