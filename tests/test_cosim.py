@@ -74,14 +74,11 @@ def test_cosim_trajectory_equals_in_process(tmp_path):
 
 
 def test_rotor_runs_only_when_the_scene_has_one(tmp_path):
-    scene = tmp_path / "rotor.toml"
-    base = open(os.path.join(os.path.dirname(__file__), "..", "services", "scenes", "cube-drop-2d.toml")).read()
-    scene.write_text(base.replace('name = "cube-drop-2d"', 'name = "cube-drop-rotor"')
-                     + '\n[rotor]\nmodel = "constant-fraction"\nfraction = 0.5\n')
+    scene = rotor_scene(tmp_path, "cube-drop-2d", 0.5)
     over = {"sph.dp": 0.08, "time.end": 0.1}
-    run = build_run(load_scene(str(scene), over))
+    run = build_run(load_scene(scene, over))
     advance(run, 0.1)
-    res = launch(str(scene), over, out_dir=str(tmp_path), quiet=True)
+    res = launch(scene, over, out_dir=str(tmp_path), quiet=True)
     assert res.ok, res.message
     assert res.components == ["recorder", "sph", "body", "rotor"]
     z = res.final_state.position.z
@@ -113,11 +110,21 @@ def _alive(pid):
         return False
 
 
+def rotor_scene(tmp_path, base="floating-cube-2d", fraction=0.3):
+    """A built-in scene with a constant-fraction rotor added."""
+    src = os.path.join(os.path.dirname(__file__), "..", "services", "scenes", f"{base}.toml")
+    f = tmp_path / f"{base}-rotor.toml"
+    f.write_text(open(src).read().replace(f'name = "{base}"', f'name = "{base}-rotor"')
+                 + f'\n[rotor]\nmodel = "constant-fraction"\nfraction = {fraction}\n')
+    return str(f)
+
+
 def _run_and_hurt(tmp_path, victim, sig, deadline_s=10.0):
     out = tmp_path / victim
     box = {}
+    scene = rotor_scene(tmp_path) if victim == "rotor" else "floating-cube-2d"
     th = threading.Thread(target=lambda: box.update(res=launch(
-        "floating-cube-2d", {"sph.dp": 1.0, "time.end": 30.0}, out_dir=str(out), quiet=True,
+        scene, {"sph.dp": 1.0, "time.end": 30.0}, out_dir=str(out), quiet=True,
         deadline_s=deadline_s)))
     th.start()
     pids = None
@@ -137,7 +144,7 @@ def _run_and_hurt(tmp_path, victim, sig, deadline_s=10.0):
     return res, elapsed, pids
 
 
-@pytest.mark.parametrize("victim", ["sph", "body", "recorder"])
+@pytest.mark.parametrize("victim", ["sph", "body", "recorder", "rotor"])
 def test_kill_9_stops_the_run_naming_the_service(tmp_path, victim):
     res, elapsed, pids = _run_and_hurt(tmp_path, victim, signal.SIGKILL)
     assert not res.ok and res.failed == victim, res.message
@@ -178,3 +185,19 @@ def test_two_runs_at_once_do_not_meet(tmp_path):
         assert all(k.startswith(f"ditch/{r.run_id}/") for k in log)
         steps = [m.step for _, _, m in topic(log, "/body/state")]
         assert steps == list(range(r.progress["steps"] + 1))
+
+
+def test_services_can_use_a_zenoh_router(tmp_path):
+    """The multi-host layout: every process is a client of a router the user runs."""
+    import zenoh
+    from services import transport
+    port = transport.free_port()
+    router = zenoh.open(transport.config(listen=[transport.endpoint(port)], mode="router"))
+    try:
+        res = launch("floating-cube-2d", {"sph.dp": 1.0, "time.end": 0.1}, out_dir=str(tmp_path),
+                     quiet=True, router=transport.endpoint(port))
+    finally:
+        router.close()
+    assert res.ok, res.message
+    log, _ = read_log(res.log)
+    assert [m.step for _, _, m in topic(log, "/body/state")] == list(range(res.progress["steps"] + 1))
