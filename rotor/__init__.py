@@ -1,9 +1,13 @@
-"""Rotor models: map (t, body state, environment) to a wrench at the hub.
+"""Rotor models: map (t, body state, environment) to a wrench on the body.
 
-Contract (after FMI co-simulation): `initialise(params)`, `step(t, dt, state, environment) ->
-(force, moment)` in world coordinates [N, N m about the CG]. Only `constant-fraction` exists yet;
-the rotor issue adds momentum theory with ground effect, spool-down and plugins.
+See rotor/interface.py for the contract. Built-in: constant-fraction, momentum-ground-effect,
+spool-down (on either). Third-party models: entry-point group `ditchsim.rotor_models`, or a
+`module:Class` path.
 """
-from .models import MODELS, ConstantFraction, make_model
+from .interface import Environment, state_arrays
+from .models import BUILTIN, ConstantFraction, MomentumGroundEffect, SpoolDown, ground_effect_factor, spool_factor
+from .registry import ENTRY_POINT_GROUP, RotorModelError, available, make_model
 
-__all__ = ["MODELS", "ConstantFraction", "make_model"]
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "ConstantFraction", "Environment", "MomentumGroundEffect",
+           "RotorModelError", "SpoolDown", "available", "ground_effect_factor", "make_model",
+           "spool_factor", "state_arrays"]

@@ -75,6 +75,13 @@ def _cmd_validate(args) -> int:
     return 0 if result["passed"] else 1
 
 
+def _cmd_rotor_list(args) -> int:
+    from rotor import available
+    for name, (where, _) in sorted(available().items()):
+        print(f"{name:<26} {where}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ditch", description="ditchsim: helicopter ditching with SPH")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -96,6 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--router", help="connect every service to this Zenoh router endpoint, "
                                       "e.g. tcp/10.0.0.5:7447, instead of the launcher's own")
     run.set_defaults(func=_cmd_run)
+    rot = sub.add_parser("rotor", help="rotor models")
+    rotsub = rot.add_subparsers(dest="rotor_command", required=True)
+    rotsub.add_parser("list", help="the rotor models available and where each comes from") \
+        .set_defaults(func=_cmd_rotor_list)
     val = sub.add_parser("validate", help="run a validation case against its reference")
     val.add_argument("case", help="hydrostatic | dam-break-2d | buoyancy-tables | "
                                   "floating-cube-2d | floating-cube-3d | cube-drop-2d")

@@ -1,12 +1,9 @@
 """The rotor lift service: for each body state k, the rotor wrench of step k."""
-import numpy as np
-
 import schemas
-from rotor import make_model
 
 from .participant import serve, service_deadline
 from .scene import load_scene
-from .simulate import rigid_body_of
+from .simulate import rigid_body_of, rotor_of
 
 
 def main(config: dict) -> int:
@@ -17,10 +14,7 @@ def _work(part) -> None:
     config = part.config
     scene = load_scene(config["scene"], config.get("overrides") or {})
     body, _ = rigid_body_of(scene.bodies[0], scene.dim)
-    g = float(np.linalg.norm(scene.sph.gravity))
-    model = make_model(scene.rotor.model, {"fraction": scene.rotor.fraction,
-                                           "allow_above_cap": scene.rotor.allow_above_cap,
-                                           "weight": body.props.mass * g})
+    wrench = rotor_of(scene, body)
     pub = part.publisher("loads")
     states = part.inbox("body", "state")
     part.announce()
@@ -30,7 +24,7 @@ def _work(part) -> None:
     k = 0
     while True:
         s = states.take(k, first if k == 0 else deadline)
-        f, m = model.step(s.sim_time, 0.0, s)
+        f, m = wrench(s.sim_time, s)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),
                                              moment=schemas.vec3(m), source="rotor")))
         k += 1

@@ -71,10 +71,15 @@ class TimeConfig:
 
 @dataclass(frozen=True)
 class RotorConfig:
-    """A rotor acting on the (first) body: a model name and its parameters."""
+    """A rotor acting on the (first) body: a model (built-in name, entry-point name or
+    module:Class), its parameters, and the hub offset from the CG in body axes [m]."""
     model: str = "constant-fraction"
-    fraction: float = 2.0 / 3.0
-    allow_above_cap: bool = False
+    params: tuple = ()          # ((name, value), ...), validated by the model itself
+    hub: tuple = (0.0, 0.0, 0.0)
+
+    @property
+    def param_dict(self) -> dict:
+        return dict(self.params)
 
 
 @dataclass(frozen=True)
@@ -225,22 +230,7 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
         body_lattice=_scalar(src, "boundary.body_lattice", bnd.get("body_lattice", "support"),
                              str, LATTICES))
     bodies = _parse_bodies(src, data.get("body", []), size)
-    rotor = None
-    if "rotor" in data:
-        rt = data["rotor"]
-        _check_keys(src, "rotor", rt, {"model", "fraction", "allow_above_cap"})
-        if not bodies:
-            raise _err(src, "rotor", "a rotor needs a [[body]] to act on")
-        above = rt.get("allow_above_cap", False)
-        if not isinstance(above, bool):
-            raise _err(src, "rotor.allow_above_cap", f"expected true or false, got {above!r}")
-        rotor = RotorConfig(model=_scalar(src, "rotor.model", rt.get("model", "constant-fraction"),
-                                          str, ("constant-fraction",)),
-                            fraction=_scalar(src, "rotor.fraction", rt.get("fraction", 2.0 / 3.0), float),
-                            allow_above_cap=above)
-        if rotor.fraction > 2.0 / 3.0 + 1e-12 and not above:
-            raise _err(src, "rotor.fraction", f"{rotor.fraction} exceeds the 2/3 of 14 CFR 29.563; "
-                       f"set rotor.allow_above_cap = true to override")
+    rotor = _parse_rotor(src, data.get("rotor"), bool(bodies))
 
     tm = data.get("time", {})
     _check_keys(src, "time", tm, {"end", "output_every"})
@@ -275,6 +265,25 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
                   time=time_cfg, domain_top=domain_top, source=src, bodies=bodies, rotor=rotor)
     check_memory(scene)
     return scene
+
+
+def _parse_rotor(src, table, has_body):
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise _err(src, "rotor", "expected a table")
+    if not has_body:
+        raise _err(src, "rotor", "a rotor needs a [[body]] to act on")
+    table = dict(table)
+    model = _scalar(src, "rotor.model", table.pop("model", "constant-fraction"), str)
+    hub = _vector(src, "rotor.hub", table.pop("hub"), 3) if "hub" in table else (0.0, 0.0, 0.0)
+    cfg = RotorConfig(model=model, params=tuple(sorted(table.items())), hub=hub)
+    from rotor import RotorModelError, make_model
+    try:  # the model validates its own parameters; a weight is all it may need to start
+        make_model(model, cfg.param_dict)
+    except RotorModelError as e:
+        raise _err(src, "rotor", str(e)) from None
+    return cfg
 
 
 def _parse_bodies(src, tables, tank_size) -> tuple:
@@ -376,7 +385,8 @@ def scene_to_dict(scene: Scene) -> dict:
         "sph": sph,
         "time": dataclasses.asdict(scene.time),
         "fluid": [{"min": list(b.min), "max": list(b.max)} for b in scene.fluid],
-    } | ({"rotor": dataclasses.asdict(scene.rotor)} if scene.rotor else {}) | ({"body": [{k: (list(v) if isinstance(v, tuple) else v)
+    } | ({"rotor": {"model": scene.rotor.model, "hub": list(scene.rotor.hub)} | scene.rotor.param_dict}
+         if scene.rotor else {}) | ({"body": [{k: (list(v) if isinstance(v, tuple) else v)
                     for k, v in dataclasses.asdict(b).items() if v not in (0.0, ())}
                    for b in scene.bodies]} if scene.bodies else {})
 

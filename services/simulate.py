@@ -32,15 +32,25 @@ def rigid_body_of(cfg: BodyConfig, dim: int):
 
 
 def rotor_of(scene: Scene, body: "rigid_body.Body"):
-    """The scene's rotor model as a callable (t, state) -> (force, moment), or None."""
+    """The scene's rotor as a callable (t, state) -> (force, moment) [world], or None. The hub
+    height is taken above the still-water level (the SPH free surface under the hub is a later
+    refinement). Used in-process, by the rotor service and by replay alike."""
     if scene.rotor is None:
         return None
-    from rotor import make_model
+    from rigid_body import quaternion as quat
+    from rotor import Environment, make_model, state_arrays
     g = float(np.linalg.norm(scene.sph.gravity))
-    model = make_model(scene.rotor.model, {"fraction": scene.rotor.fraction,
-                                           "allow_above_cap": scene.rotor.allow_above_cap,
-                                           "weight": body.props.mass * g})
-    return lambda t, state: model.step(t, 0.0, state)
+    model = make_model(scene.rotor.model, scene.rotor.param_dict)
+    weight = body.props.mass * g
+    hub = np.asarray(scene.rotor.hub, float)
+    water = scene.sph.still_water_level
+    vertical = 2  # rigid-body (3D) frame: z up
+
+    def wrench(t, state):
+        x, q, _, _ = state_arrays(state)
+        hub_z = x[vertical] + (quat.to_matrix(q) @ hub)[vertical]
+        return model.step(t, 0.0, state, Environment(hub_height=hub_z - water, weight=weight))
+    return wrench
 
 
 def _add_bodies(scene: Scene, p: Particles, link_factory=None):

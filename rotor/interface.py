@@ -1,0 +1,58 @@
+"""The rotor-model contract (in the spirit of FMI co-simulation).
+
+A rotor model is a class with
+
+    initialise(params: dict) -> None
+        validate and store parameters; raise ValueError naming the bad parameter.
+    step(t, dt, body_state, environment) -> (force, moment)
+        the wrench of the rotor on the body for the step starting at t: force [N] and moment
+        about the CG [N m], both in WORLD coordinates. body_state has position (3,), q (4,),
+        v (3,), omega (3,) as rigid_body.BodyState (or the BodyState message: use
+        `state_arrays`). environment is an `Environment`.
+    save_state() -> object, restore_state(object)      (optional, for models with memory)
+
+Models are stateless between calls unless they implement save/restore. The same class serves
+live runs (the rotor service, or in-process) and replays of recorded body states.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Environment:
+    """What a rotor model knows of its surroundings at a step."""
+    hub_height: float        # [m] hub above the local water surface (still-water level for now)
+    weight: float            # [N] the body's weight m g
+    rho_air: float = 1.225   # [kg/m^3]
+    up: tuple = (0.0, 0.0, 1.0)
+
+
+def state_arrays(s):
+    """(x, q, v, omega_world) of a rigid_body.BodyState or a ditch.v1.BodyState message."""
+    if hasattr(s, "position"):
+        p, o, v, w = s.position, s.orientation, s.velocity, s.angular_velocity
+        return (np.array([p.x, p.y, p.z]), np.array([o.w, o.x, o.y, o.z]),
+                np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z]))
+    from rigid_body import quaternion as quat
+    return s.x, s.q, s.v, quat.to_matrix(s.q) @ s.omega
+
+
+def check_params(model: str, params: dict, known: set) -> None:
+    unknown = set(params) - known
+    if unknown:
+        raise ValueError(f"rotor {model}: unknown parameter(s) {', '.join(sorted(unknown))} "
+                         f"(known: {', '.join(sorted(known))})")
+
+
+def positive(model: str, params: dict, name: str, default=None) -> float:
+    v = params.get(name, default)
+    if v is None:
+        raise ValueError(f"rotor {model}: parameter {name} is required")
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"rotor {model}: parameter {name} must be a number, got {v!r}") from None
+    if not v > 0:
+        raise ValueError(f"rotor {model}: parameter {name} must be positive, got {v}")
+    return v

@@ -1,0 +1,158 @@
+"""Rotor models against reference README section 7, the 2/3 cap, and plugins."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rotor import Environment, RotorModelError, ground_effect_factor, make_model, spool_factor
+from services.scene import SceneError, parse_scene
+
+W = 9.81 * 5000.0
+ENV = Environment(hub_height=10.0, weight=W)
+
+
+def thrust(model, t=0.0, env=ENV):
+    f, m = model.step(t, 1e-3, None, env)
+    assert np.all(m == 0.0) and f[0] == 0.0 and f[1] == 0.0
+    return f[2]
+
+
+def test_constant_fraction_and_the_two_thirds_cap():
+    assert thrust(make_model("constant-fraction", {})) == pytest.approx(2 / 3 * W, rel=1e-12)
+    assert thrust(make_model("constant-fraction", {"fraction": 0.5})) == pytest.approx(0.5 * W, rel=1e-12)
+    with pytest.raises(RotorModelError, match="exceeds the 2/3 of 14 CFR 29.563"):
+        make_model("constant-fraction", {"fraction": 0.8})
+    assert thrust(make_model("constant-fraction", {"fraction": 1.2, "allow_above_cap": True})) == \
+        pytest.approx(1.2 * W, rel=1e-12)
+    with pytest.raises(RotorModelError, match="unknown parameter"):
+        make_model("constant-fraction", {"fracton": 0.5})
+
+
+@pytest.mark.parametrize("z_over_r,factor", [(0.5, 1.3333), (0.75, 1.1250), (1.0, 1.0667), (2.0, 1.0159)])
+def test_cheeseman_bennett_reference_values(z_over_r, factor):
+    assert ground_effect_factor(z_over_r, 0.3) == pytest.approx(factor, abs=5e-5)
+    assert ground_effect_factor(z_over_r, 0.3) == pytest.approx(1 / (1 - (1 / (4 * z_over_r)) ** 2), rel=1e-12)
+
+
+def test_momentum_ground_effect_grows_near_the_water_and_is_clipped():
+    m = make_model("momentum-ground-effect", {"radius": 8.0, "fraction": 0.5})
+    far = [thrust(m, env=Environment(hub_height=z, weight=W)) for z in (8.0, 16.0, 80.0, 800.0)]
+    assert all(a > b for a, b in zip(far, far[1:]))           # falls off with z/R
+    assert far[-1] == pytest.approx(0.5 * W, rel=1e-5)        # -> T_inf far away
+    near = [thrust(m, env=Environment(hub_height=z, weight=W)) for z in (4.0, 2.0, 0.5, -1.0)]
+    assert near == pytest.approx([0.5 * W * 4 / 3] * 4, rel=1e-12)  # clipped at z/R = 0.5
+    t = 0.5 * W
+    assert m.induced_velocity(t, ENV) == pytest.approx(math.sqrt(t / (2 * 1.225 * math.pi * 64)), rel=1e-12)
+    with pytest.raises(RotorModelError, match="above 0.25"):
+        make_model("momentum-ground-effect", {"radius": 8.0, "z_min_over_R": 0.25})
+    with pytest.raises(RotorModelError, match="radius is required"):
+        make_model("momentum-ground-effect", {})
+
+
+def test_spool_down_laws_and_combination():
+    for t in (0.0, 0.5, 1.0, 3.0):
+        assert spool_factor(t, 2.0, "quadratic") == pytest.approx(1 / (1 + t / 2) ** 2, rel=1e-12)
+        assert spool_factor(t, 2.0, "constant") == pytest.approx(max(0, 1 - t / 2) ** 2, rel=1e-12)
+    m = make_model("spool-down", {"tau": 2.0, "t_start": 1.0, "fraction": 0.6})
+    assert thrust(m, 0.5) == pytest.approx(0.6 * W, rel=1e-12)
+    assert thrust(m, 3.0) == pytest.approx(0.6 * W / 4, rel=1e-12)
+    g = make_model("spool-down", {"tau": 1.0, "torque": "constant", "base": "momentum-ground-effect",
+                                  "radius": 8.0, "fraction": 0.5})
+    env = Environment(hub_height=8.0, weight=W)
+    assert thrust(g, 0.5, env) == pytest.approx(0.5 * W * ground_effect_factor(1.0, 0.5) * 0.25, rel=1e-12)
+    assert thrust(g, 2.0, env) == 0.0
+    with pytest.raises(RotorModelError, match="torque must be"):
+        make_model("spool-down", {"tau": 1.0, "torque": "linear"})
+
+
+def test_scene_rotor_errors_name_the_table():
+    base = {"tank": {"size": [2.0, 2.0]}, "fluid": [{"min": [0, 0], "max": [2, 1]}],
+            "sph": {"dp": 0.05}, "body": [{"size": [0.2, 0.2], "center": [1, 1.5], "density": 500}]}
+    with pytest.raises(SceneError, match="rotor: rotor model 'constant-fraction': .*exceeds"):
+        parse_scene(base | {"rotor": {"fraction": 0.9}}, "t")
+    with pytest.raises(SceneError, match="unknown rotor model 'nope'"):
+        parse_scene(base | {"rotor": {"model": "nope"}}, "t")
+    with pytest.raises(SceneError, match="needs a \\[\\[body\\]\\]"):
+        parse_scene({k: v for k, v in base.items() if k != "body"} | {"rotor": {}}, "t")
+
+
+PLUGIN = '''
+import numpy as np
+
+
+class HalfLift:
+    """A third-party rotor model: half the weight, straight up."""
+
+    def initialise(self, params):
+        self.gain = float(params.get("gain", 0.5))
+
+    def step(self, t, dt, state, env):
+        return np.array([0.0, 0.0, self.gain * env.weight]), np.zeros(3)
+
+
+class Broken:
+    def initialise(self, params):
+        raise RuntimeError("licence server unreachable")
+
+    def step(self, t, dt, state, env):
+        return None
+'''
+
+
+@pytest.fixture
+def plugin_env(tmp_path):
+    """A distribution installed on a path of its own: module + dist-info with entry points."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "ditch_test_rotor.py").write_text(PLUGIN)
+    info = site / "ditch_test_rotor-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ditch-test-rotor\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(
+        "[ditchsim.rotor_models]\nhalf-lift = ditch_test_rotor:HalfLift\n"
+        "broken = ditch_test_rotor:Broken\nmissing = ditch_test_rotor_gone:Model\n")
+    env = dict(os.environ, PYTHONPATH=str(site) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return env
+
+
+def ditch(env, *args):
+    return subprocess.run([sys.executable, "-m", "services.cli", *args], capture_output=True,
+                          text=True, env=env, timeout=300)
+
+
+def test_plugin_is_listed_and_used_by_run(plugin_env, tmp_path):
+    r = ditch(plugin_env, "rotor", "list")
+    assert r.returncode == 0 and "half-lift" in r.stdout and "ditch-test-rotor" in r.stdout
+    src = open(os.path.join(os.path.dirname(__file__), "..", "services", "scenes", "cube-drop-2d.toml")).read()
+    scene = tmp_path / "plugin.toml"
+    scene.write_text(src + '\n[rotor]\nmodel = "half-lift"\ngain = 0.5\n')
+    r = ditch(plugin_env, "run", str(scene), "--dp", "0.1", "--end", "0.1", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert "recorder, sph, body, rotor" in r.stdout
+    # half the weight carried: the free fall above the water is at g/2
+    line = next(l for l in r.stdout.splitlines() if l.startswith("body "))
+    t = float(line.split("t = ")[1].split(" s")[0])
+    z = float(line.split("x = [")[1].split("]")[0].split(",")[2])
+    assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-4)
+
+
+def test_broken_plugins_are_named(plugin_env, tmp_path):
+    src = open(os.path.join(os.path.dirname(__file__), "..", "services", "scenes", "cube-drop-2d.toml")).read()
+    for model, why in (("broken", "licence server unreachable"), ("missing", "failed to import")):
+        scene = tmp_path / f"{model}.toml"
+        scene.write_text(src + f'\n[rotor]\nmodel = "{model}"\n')
+        r = ditch(plugin_env, "run", str(scene), "--out", str(tmp_path))
+        assert r.returncode == 2 and f"'{model}'" in r.stderr and why in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr
+
+
+def test_module_class_path_needs_no_entry_point(plugin_env, tmp_path):
+    code = ("from rotor import make_model, Environment\n"
+            "m = make_model('ditch_test_rotor:HalfLift', {'gain': 0.25})\n"
+            "print(m.step(0.0, 0.0, None, Environment(hub_height=1.0, weight=100.0))[0][2])\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=plugin_env)
+    assert r.returncode == 0 and float(r.stdout) == 25.0, r.stderr
