@@ -82,6 +82,76 @@ def _cmd_rotor_list(args) -> int:
     return 0
 
 
+def _parse_params(items):
+    import tomllib
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise SceneError(f"--param {item!r}: expected NAME=VALUE")
+        k, v = item.split("=", 1)
+        try:
+            out[k] = tomllib.loads(f"v = {v}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[k] = v  # a bare string
+    return out
+
+
+def _cmd_replay(args) -> int:
+    from .logs import LogError
+    from .replay import replay_rotor, republish
+    try:
+        if args.rotor:
+            if not args.out:
+                raise SceneError("replay --rotor needs --out NEW.mcap")
+            res = replay_rotor(args.log, args.rotor, _parse_params(args.param), args.out)
+            print(f"replayed rotor {args.rotor} over {res['steps']} recorded body states -> {res['out']}")
+            if res["identical_to_recorded"] is not None:
+                print(f"recorded rotor loads: {res['recorded_rotor_loads']}; new loads identical: "
+                      f"{res['identical_to_recorded']}")
+            return 0
+        res = republish(args.log, rate=args.rate, start=args.start, loop=args.loop,
+                        topics=args.topics, connect=args.connect or "")
+        print(f"republished {res['published']} messages as run {res['run_id']} ({res['loops']} loop(s))")
+        return 0
+    except LogError as e:
+        raise SceneError(str(e)) from None
+
+
+def _cmd_info(args) -> int:
+    from .analysis import info
+    from .logs import LogError
+    try:
+        print(info(args.log))
+    except LogError as e:
+        raise SceneError(str(e)) from None
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    from .analysis import plot
+    from .logs import LogError
+    try:
+        files = plot(args.log, args.out)
+    except (LogError, ValueError) as e:
+        raise SceneError(str(e)) from None
+    print("\n".join(str(f) for f in files))
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .analysis import export_csv, export_vtk
+    from .logs import LogError
+    if not (args.csv or args.vtk):
+        raise SceneError("export: give --csv DIR and/or --vtk DIR")
+    try:
+        files = (export_csv(args.log, args.csv) if args.csv else []) + \
+                (export_vtk(args.log, args.vtk) if args.vtk else [])
+    except LogError as e:
+        raise SceneError(str(e)) from None
+    print(f"{len(files)} files written")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ditch", description="ditchsim: helicopter ditching with SPH")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -107,6 +177,29 @@ def build_parser() -> argparse.ArgumentParser:
     rotsub = rot.add_subparsers(dest="rotor_command", required=True)
     rotsub.add_parser("list", help="the rotor models available and where each comes from") \
         .set_defaults(func=_cmd_rotor_list)
+    rp = sub.add_parser("replay", help="republish a log on Zenoh, or re-run a rotor model on it")
+    rp.add_argument("log")
+    rp.add_argument("--rate", type=float, default=1.0, help="playback rate (0: as fast as possible)")
+    rp.add_argument("--start", type=float, default=0.0, help="start this many seconds into the log")
+    rp.add_argument("--loop", action="store_true")
+    rp.add_argument("--topics", nargs="+", help="only keys containing one of these, e.g. body/state")
+    rp.add_argument("--connect", help="Zenoh endpoint to publish to (default: listen on a free port)")
+    rp.add_argument("--rotor", help="re-run this rotor model against the recorded body states")
+    rp.add_argument("--param", action="append", help="rotor parameter NAME=VALUE (repeatable)")
+    rp.add_argument("--out", help="the new log of --rotor")
+    rp.set_defaults(func=_cmd_replay)
+    inf = sub.add_parser("info", help="channels, counts, sim time span and scene of a log")
+    inf.add_argument("log")
+    inf.set_defaults(func=_cmd_info)
+    pl = sub.add_parser("plot", help="PNG time histories of a log")
+    pl.add_argument("log")
+    pl.add_argument("--out", default="plots", help="folder for the PNGs (default plots/)")
+    pl.set_defaults(func=_cmd_plot)
+    ex = sub.add_parser("export", help="CSV of the step channels, VTK of the particle frames")
+    ex.add_argument("log")
+    ex.add_argument("--csv", help="folder for CSV files")
+    ex.add_argument("--vtk", help="folder for VTK files")
+    ex.set_defaults(func=_cmd_export)
     val = sub.add_parser("validate", help="run a validation case against its reference")
     val.add_argument("case", help="hydrostatic | dam-break-2d | buoyancy-tables | "
                                   "floating-cube-2d | floating-cube-3d | cube-drop-2d")

@@ -1,0 +1,95 @@
+"""Reading run logs (MCAP): messages decoded with the schemas embedded in the file, metadata,
+and the scene the run used. A log cut short by a crash (no footer) is read front to back up to
+its torn end."""
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+
+class LogError(ValueError):
+    """A file that is not a readable run log; names the file."""
+
+
+@dataclass
+class Record:
+    topic: str
+    log_time: int      # ns
+    sequence: int      # the step
+    schema: str
+    data: bytes
+    msg: object        # decoded protobuf message
+
+
+def _check(path) -> Path:
+    p = Path(path)
+    if not p.is_file():
+        raise LogError(f"{p}: no such log file")
+    return p
+
+
+def records(path, topics=None):
+    """Every message of the log in file order (which is step order for each channel). Returns
+    (records, complete) where complete is False for a torn file."""
+    p = _check(path)
+    out, complete = [], True
+    with open(p, "rb") as f:
+        head = f.read(8)
+        if not head.startswith(b"\x89MCAP"):
+            raise LogError(f"{p}: not an MCAP file")
+        f.seek(0)
+        try:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            it = reader.iter_decoded_messages(log_time_order=False)
+            for schema, channel, message, decoded in it:
+                if topics is None or any(t in channel.topic for t in topics):
+                    out.append(Record(channel.topic, message.log_time, message.sequence,
+                                      schema.name, message.data, decoded))
+            return out, complete
+        except Exception:
+            pass
+        out, complete = [], False
+        f.seek(0)
+        try:
+            for schema, channel, message, decoded in NonSeekingReader(
+                    f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+                if topics is None or any(t in channel.topic for t in topics):
+                    out.append(Record(channel.topic, message.log_time, message.sequence,
+                                      schema.name, message.data, decoded))
+        except Exception:
+            pass  # the torn end
+    return out, complete
+
+
+def metadata(path) -> dict:
+    p = _check(path)
+    meta = {}
+    with open(p, "rb") as f:
+        try:
+            for m in make_reader(f).iter_metadata():
+                meta.update(m.metadata)
+        except Exception:
+            f.seek(0)
+            try:
+                from mcap.records import Metadata
+                for rec in NonSeekingReader(f).stream_reader.records:
+                    if isinstance(rec, Metadata):
+                        meta.update(rec.metadata)
+            except Exception:
+                pass
+    return meta
+
+
+def scene_of(path):
+    """The resolved scene recorded in the log's metadata."""
+    from .scene import parse_scene
+    text = metadata(path).get("scene")
+    if not text:
+        raise LogError(f"{path}: the log has no scene in its metadata")
+    return parse_scene(tomllib.loads(text), f"{path} (recorded scene)")
+
+
+def by_topic(recs, suffix: str):
+    return [r for r in recs if r.topic.endswith(suffix)]

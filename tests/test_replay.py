@@ -1,0 +1,92 @@
+"""Replay and analysis of run logs: rotor re-runs, republishing on Zenoh, info/plot/export."""
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+import schemas
+from services import transport
+from services.analysis import export_csv, export_vtk, info, plot
+from services.launcher import launch
+from services.logs import by_topic, records
+from services.replay import replay_rotor, republish
+
+from test_cosim import rotor_scene
+
+
+@pytest.fixture(scope="module")
+def rotor_log(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("rotorlog")
+    scene = rotor_scene(tmp, "cube-drop-2d", 0.5)
+    res = launch(scene, {"sph.dp": 0.1, "time.end": 0.45}, out_dir=str(tmp), quiet=True)
+    assert res.ok, res.message
+    return res.log
+
+
+def test_replay_with_the_same_model_reproduces_the_recorded_loads(rotor_log, tmp_path):
+    res = replay_rotor(rotor_log, "constant-fraction", {"fraction": 0.5}, tmp_path / "same.mcap")
+    assert res["identical_to_recorded"] is True and res["steps"] > 100
+    recs, complete = records(tmp_path / "same.mcap")
+    assert complete
+    new = by_topic(recs, "/replay_rotor/loads")
+    old = by_topic(recs, "/rotor/loads")  # the recorded ones are copied too
+    assert [r.msg.force.z for r in new[:len(old)]] == [r.msg.force.z for r in old]
+
+
+def test_replay_with_another_model_gives_other_loads(rotor_log, tmp_path):
+    out = tmp_path / "mge.mcap"
+    res = replay_rotor(rotor_log, "momentum-ground-effect", {"radius": 0.5, "fraction": 0.5}, out)
+    assert res["identical_to_recorded"] is False
+    recs, _ = records(out)
+    new = np.array([r.msg.force.z for r in by_topic(recs, "/replay_rotor/loads")])
+    old = np.array([r.msg.force.z for r in by_topic(recs, "/rotor/loads")])
+    assert np.all(new[:len(old)] >= old) and np.any(new[:len(old)] > old)  # ground effect adds lift
+    assert all(r.msg.source == "replay-rotor:momentum-ground-effect" for r in by_topic(recs, "/replay_rotor/loads"))
+
+
+def test_cli_replay_rotor_and_info_plot_export(rotor_log, tmp_path):
+    env = dict(os.environ)
+    r = subprocess.run([sys.executable, "-m", "services.cli", "replay", str(rotor_log), "--rotor",
+                        "spool-down", "--param", "tau=0.2", "--param", "fraction=0.5", "--out",
+                        str(tmp_path / "spool.mcap")], capture_output=True, text=True, env=env)
+    assert r.returncode == 0 and "new loads identical: False" in r.stdout, r.stderr
+    text = info(rotor_log)
+    assert "ditch.v1.BodyState" in text and "cube-drop-2d-rotor" in text
+    files = plot(rotor_log, tmp_path / "plots")
+    assert {f.name for f in files} >= {"body_height.png", "vertical_acceleration.png", "forces.png"}
+    assert all(f.stat().st_size > 5000 for f in files)
+    csvs = export_csv(rotor_log, tmp_path / "csv")
+    assert {f.name for f in csvs} >= {"body_state.csv", "sph_loads.csv", "rotor_loads.csv"}
+    vtks = export_vtk(rotor_log, tmp_path / "vtk")
+    assert vtks and "DATASET POLYDATA" in vtks[0].read_text()[:200]
+
+
+@pytest.mark.slow
+def test_replay_rate_one_follows_sim_time_and_delivers_everything(tmp_path):
+    res = launch("floating-cube-2d", {"sph.dp": 1.0, "time.end": 10.0}, out_dir=str(tmp_path), quiet=True)
+    assert res.ok, res.message
+    port = transport.free_port()
+    bus = zenoh.open(transport.config(listen=[transport.endpoint(port)], mode="router"))
+    got = []
+    sub = bus.declare_subscriber("ditch/replayed/body/state",
+                                 lambda s: got.append((time.perf_counter(), bytes(s.payload.to_bytes()))))
+    try:
+        out = republish(res.log, rate=1.0, topics=["/body/state"], connect=transport.endpoint(port),
+                        run_id="replayed", stream=open(os.devnull, "w"))
+        time.sleep(0.5)
+    finally:
+        sub.undeclare()
+        bus.close()
+    n = res.progress["steps"] + 1
+    assert out["published"] == n and len(got) == n
+    sim = np.array([schemas.decode(schemas.BodyState, d).sim_time for _, d in got])
+    wall = np.array([t for t, _ in got])
+    assert np.array_equal(np.sort(sim), sim)
+    span_sim, span_wall = sim[-1] - sim[0], wall[-1] - wall[0]
+    assert span_sim > 9.9 and abs(span_wall / span_sim - 1) < 0.05
+    assert np.abs((wall - wall[0]) - (sim - sim[0])).max() < 0.05 * span_sim
