@@ -56,9 +56,36 @@ def time_histories(recs) -> dict:
     return out
 
 
+def plot_particles(recs, path, n_snapshots=4):
+    """Particle snapshots (x-z) from the log's point-cloud frames."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    frames = by_topic(recs, "/sph/particles")
+    if not frames:
+        return None
+    pick = [frames[int(round(i))] for i in np.linspace(0, len(frames) - 1, n_snapshots)]
+    clouds = [np.frombuffer(r.msg.data, np.float32).reshape(-1, 3) for r in pick]
+    lo = np.min([c.min(0) for c in clouds], axis=0)
+    hi = np.max([c.max(0) for c in clouds], axis=0)
+    fig, axes = plt.subplots(len(pick), 1, figsize=(8, 2.2 * len(pick)), sharex=True)
+    for ax, r, xyz in zip(np.atleast_1d(axes), pick, clouds):
+        ax.scatter(xyz[:, 0], xyz[:, 2], s=0.5, c=xyz[:, 2], cmap="Blues_r")
+        ax.set_title(f"t = {r.msg.timestamp.ToNanoseconds() * 1e-9:.3f} s", fontsize=9)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[2], hi[2])
+        ax.set_aspect("equal")
+        ax.set_ylabel("z [m]")
+    np.atleast_1d(axes)[-1].set_xlabel("x [m]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot(path, out_dir) -> list:
     """PNG time histories: height, vertical velocity, vertical acceleration, pitch and roll,
-    fluid and rotor forces. Returns the files written."""
+    fluid and rotor forces; particle snapshots. Returns the files written."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -66,9 +93,11 @@ def plot(path, out_dir) -> list:
     h = time_histories(recs)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    files = [f for f in [plot_particles(recs, out / "particles.png")] if f is not None]
     if "t" not in h:
-        raise ValueError(f"{path}: no body state in this log (a scene without a body); nothing to plot")
-    files = []
+        if not files:
+            raise ValueError(f"{path}: neither body states nor particle frames; nothing to plot")
+        return files
     panels = [("body_height.png", "CG height [m]", h["x"][:, 2]),
               ("vertical_velocity.png", "vertical velocity [m/s]", h["v"][:, 2]),
               ("vertical_acceleration.png", "vertical acceleration [m/s$^2$]", h["a"][:, 2])]

@@ -138,6 +138,11 @@ def test_plugin_is_listed_and_used_by_run(plugin_env, tmp_path):
     t = float(line.split("t = ")[1].split(" s")[0])
     z = float(line.split("x = [")[1].split("]")[0].split(",")[2])
     assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-4)
+    # and the same plugin drives a replay of that log
+    log = next(l for l in r.stdout.splitlines() if l.startswith("log ")).split()[1]
+    r = ditch(plugin_env, "replay", log, "--rotor", "half-lift", "--param", "gain=0.5", "--out",
+              str(tmp_path / "replayed.mcap"))
+    assert r.returncode == 0 and "new loads identical: True" in r.stdout, r.stdout + r.stderr
 
 
 def test_broken_plugins_are_named(plugin_env, tmp_path):
