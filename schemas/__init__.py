@@ -72,6 +72,7 @@ BodyState = _CLASSES["BodyState"]
 Loads = _CLASSES["Loads"]
 RunControl = _CLASSES["RunControl"]
 Progress = _CLASSES["Progress"]
+Surface = _CLASSES["Surface"]
 
 
 class DecodeError(ValueError):

@@ -16,6 +16,7 @@ TOPICS = {
     ("sph", "loads"): schemas.Loads,
     ("rotor", "loads"): schemas.Loads,
     ("sph", "progress"): schemas.Progress,
+    ("sph", "surface"): schemas.Surface,
     ("launcher", "control"): schemas.RunControl,
 }
 

@@ -17,6 +17,7 @@ def _work(part) -> None:
     wrench = rotor_of(scene, body)
     pub = part.publisher("loads")
     states = part.inbox("body", "state")
+    surfaces = part.inbox("sph", "surface")
     part.announce()
     part.wait_start(config.get("start_timeout_s", 120.0))
     deadline = service_deadline(config)
@@ -24,7 +25,8 @@ def _work(part) -> None:
     k = 0
     while True:
         s = states.take(k, first if k == 0 else deadline)
-        f, m = wrench(s.sim_time, s)
+        level = surfaces.take(k, first if k == 0 else deadline).level
+        f, m = wrench(s.sim_time, s, level)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),
                                              moment=schemas.vec3(m), source="rotor")))
         k += 1

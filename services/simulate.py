@@ -46,11 +46,22 @@ def rotor_of(scene: Scene, body: "rigid_body.Body"):
     water = scene.sph.still_water_level
     vertical = 2  # rigid-body (3D) frame: z up
 
-    def wrench(t, state):
+    def wrench(t, state, water_level=None):
         x, q, _, _ = state_arrays(state)
         hub_z = x[vertical] + (quat.to_matrix(q) @ hub)[vertical]
-        return model.step(t, 0.0, state, Environment(hub_height=hub_z - water, weight=weight))
+        level = water if water_level is None else water_level
+        return model.step(t, 0.0, state, Environment(hub_height=hub_z - level, weight=weight))
     return wrench
+
+
+def rotor_probe(scene: Scene):
+    """(hub offset [body axes, 3D], probe radius, body half size [horizontal]) for the water
+    level under the rotor: columns within the rotor radius (or the body size), outside the
+    body's footprint."""
+    cfg = scene.bodies[0]
+    half = np.asarray(cfg.size[:-1], float) / 2 + scene.sph.dp
+    radius = float(scene.rotor.param_dict.get("radius", 0.0)) or 2.0 * float(max(cfg.size))
+    return np.asarray(scene.rotor.hub, float), max(radius, float(half.max()) + 4 * scene.sph.h), half
 
 
 def _add_bodies(scene: Scene, p: Particles, link_factory=None):
@@ -84,7 +95,8 @@ def _add_bodies(scene: Scene, p: Particles, link_factory=None):
             links.append(link_factory(geom, body, state))
         else:
             rotor = rotor_of(scene, body) if not links else None
-            links.append(InProcessBody(geom, body, state, o.gravity, scene.dim, rotor))
+            probe = rotor_probe(scene) if rotor is not None else None
+            links.append(InProcessBody(geom, body, state, o.gravity, scene.dim, rotor, probe))
     parts[0] = Particles(*(a[..., keep] for a in p))
     merged = Particles(*(np.ascontiguousarray(np.concatenate(arrs, axis=-1))
                          for arrs in zip(*parts)))

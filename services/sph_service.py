@@ -5,22 +5,26 @@ import time
 import numpy as np
 
 import schemas
-from sph_engine.coupling import pose_from, wrench_to_3d
+from sph_engine.coupling import hub_probe, pose_from, wrench_to_3d
 from sph_engine.interaction import FLUID
 from sph_engine.solver import StabilityError, advance
 
 from . import keys
 from .participant import serve, service_deadline
 from .scene import load_scene
-from .simulate import build_run, summary
+from .simulate import build_run, rotor_probe, summary
 
 
 class RemoteBody:
     """BodyLink over Zenoh: advance() publishes the loads of step k and blocks until the body
     service answers with the state of step k+1."""
 
-    def __init__(self, geometry, dim, inbox, loads_pub, deadline_s, first_deadline_s):
+    def __init__(self, geometry, dim, inbox, loads_pub, deadline_s, first_deadline_s,
+                 surface_pub=None, probe=None):
         self.geometry, self.dim, self.inbox, self.pub = geometry, dim, inbox, loads_pub
+        self.surface_pub, self.probe = surface_pub, probe
+        if probe is not None:
+            self.surface_probe = self._surface_probe
         self.deadline_s, self.k = deadline_s, 0
         self.msg = None
         self.wait_s = 0.0  # time spent waiting for the body: the exchange cost per step
@@ -31,6 +35,16 @@ class RemoteBody:
         self.msg = self.inbox.take(self.k, timeout)
         if self.k > 0:
             self.wait_s += time.perf_counter() - t0
+
+    def _surface_probe(self):
+        from rigid_body import BodyState
+        m = self.msg
+        state = BodyState(schemas.as_array(m.position), schemas.as_array(m.orientation),
+                          schemas.as_array(m.velocity), np.zeros(3))
+        return hub_probe(state, self.probe[0], self.dim, self.probe[1], self.probe[2])
+
+    def observe_surface(self, step, t, level):
+        self.surface_pub.put(schemas.encode(schemas.Surface(step=step, sim_time=t, level=level)))
 
     def pose(self):
         m = self.msg
@@ -85,6 +99,8 @@ def _work(part) -> None:
     frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "sph", "particles"))
     inbox = part.inbox("body", "state") if scene.bodies else None
     loads_pub = part.publisher("loads") if scene.bodies else None
+    surface_pub = part.publisher("surface") if scene.rotor else None
+    probe = rotor_probe(scene) if scene.rotor else None
     part.announce()
     part.wait_start(config.get("start_timeout_s", 120.0))
     deadline = service_deadline(config)
@@ -92,7 +108,8 @@ def _work(part) -> None:
     links = []
 
     def link(geometry, body, state):
-        links.append(RemoteBody(geometry, scene.dim, inbox, loads_pub, deadline, first))
+        links.append(RemoteBody(geometry, scene.dim, inbox, loads_pub, deadline, first,
+                                surface_pub if not links else None, probe if not links else None))
         return links[-1]
 
     run = build_run(scene, link_factory=link if scene.bodies else None)

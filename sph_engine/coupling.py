@@ -62,23 +62,41 @@ def body_loads(body: rigid_body.Body, fluid_force, g3, rotor_force=None) -> np.n
     return total
 
 
+def hub_probe(state, hub, dim, probe_radius, half_size):
+    """(horizontal hub position, probe radius, body footprint box) in the SPH dimension, for
+    the free-surface level a rotor sees."""
+    r = quat.to_matrix(state.q)
+    hub_w = state.x + r @ np.asarray(hub, float)
+    horiz = [0] if dim == 2 else [0, 1]
+    c = state.x[horiz]
+    return hub_w[horiz], probe_radius, (c - half_size, c + half_size)
+
+
 class InProcessBody:
     """A floating body integrated in the SPH process. gravity: SPH-dimension vector [m/s^2].
-    rotor: optional callable (t, state) -> (force, moment) in world coordinates."""
+    rotor: optional callable (t, state, water_level) -> (force, moment) in world coordinates;
+    rotor_probe: (hub offset, probe radius, body half size) for the water level it sees."""
 
     def __init__(self, geometry: BodyParticles, body: rigid_body.Body,
-                 state: rigid_body.BodyState, gravity, dim: int, rotor=None):
+                 state: rigid_body.BodyState, gravity, dim: int, rotor=None, rotor_probe=None):
         self.geometry, self.body, self.state, self.dim = geometry, body, state, dim
         self.g3 = gravity_3d(gravity, dim)
-        self.rotor = rotor
+        self.rotor, self.rotor_probe = rotor, rotor_probe
+        self.water_level = None
         self.history = []  # (t, x, v, acc, fluid force): what a user plots
+        if rotor is not None and rotor_probe is not None:
+            self.surface_probe = lambda: hub_probe(self.state, rotor_probe[0], self.dim,
+                                                   rotor_probe[1], rotor_probe[2])
+
+    def observe_surface(self, step: int, t: float, level: float) -> None:
+        self.water_level = level
 
     def pose(self):
         return pose_in_dim(self.state, self.dim)
 
     def advance(self, wrench, dt: float, t: float):
         f, m = wrench_to_3d(wrench, self.dim)
-        rf, rm = self.rotor(t, self.state) if self.rotor is not None else (None, None)
+        rf, rm = self.rotor(t, self.state, self.water_level) if self.rotor is not None else (None, None)
         total = body_loads(self.body, f, self.g3, rf)
         moment = m if rm is None else m + rm
         self.state = rigid_body.step(self.state, self.body, total, moment, dt)

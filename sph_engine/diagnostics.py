@@ -22,3 +22,18 @@ def free_surface_level(pos, kind, dp, exclude_lo=None, exclude_hi=None) -> float
     key_sorted = key[order]
     last = np.r_[key_sorted[1:] != key_sorted[:-1], True]
     return float(np.median(z[keep][order][last]) + 0.5 * dp)
+
+
+def surface_near(pos, kind, dp, xy, radius, exclude=None):
+    """Free-surface level [m] around the horizontal position xy: the free_surface_level of the
+    fluid columns within `radius`, leaving out the box `exclude` = (lo, hi) (the body's own
+    footprint: the water under a hull is not the surface a rotor sees). None if no column."""
+    fluid = kind == FLUID
+    near = fluid & (np.sqrt(((pos[:-1] - np.asarray(xy)[:, None]) ** 2).sum(0)) <= radius)
+    if exclude is not None:
+        near &= ~np.all((pos[:-1] >= np.asarray(exclude[0])[:, None]) &
+                        (pos[:-1] <= np.asarray(exclude[1])[:, None]), axis=0)
+    if not near.any():
+        return None
+    kinds = np.where(near, FLUID, FLUID + 1).astype(kind.dtype)
+    return free_surface_level(pos, kinds, dp)

@@ -16,6 +16,7 @@ from . import kernels
 from .eos import tait_b
 from .integrator import corrector, count_bad, predictor, pressure_pass, step_limits, time_step
 from .bodies import body_wrench, place_body
+from .diagnostics import surface_near
 from .interaction import (BODY_BC, CONTINUITY, DIFFUSION, FLUID, NEIGHBOURS, VISCOSITY, Scheme,
                           make_interaction, make_prm)
 from .neighbours import Grid, cell_index, counting_sort, gather, gather_rows, make_grid
@@ -180,6 +181,18 @@ def place_bodies(run: Run) -> None:
                    omega, run.work.normals, b.geometry.normals)
 
 
+def observe_surface(run: Run) -> None:
+    """Links that ask for it (a rotor needs the water under its hub) get the free-surface level
+    around a horizontal position at the start of each step."""
+    for b in run.bodies:
+        where = getattr(b, "surface_probe", None)
+        if where is None:
+            continue
+        xy, radius, exclude = where()
+        level = surface_near(run.p.pos, run.p.kind, run.opts.dp, xy, radius, exclude)
+        b.observe_surface(run.step, run.t, run.opts.still_water_level if level is None else level)
+
+
 def couple_bodies(run: Run, dt: float) -> None:
     """Fluid wrench of the last interaction on each body -> its dynamics advance dt."""
     p = run.p
@@ -205,6 +218,7 @@ def step(run: Run) -> float:
     sort_by_cell(run)
     if run.bodies:
         place_bodies(run)  # also rotates the normals into the new particle order
+        observe_surface(run)
     p, w = run.p, run.work
     c_max = forces(run, p.pos, p.vel, p.rho)
     a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)

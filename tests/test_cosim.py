@@ -110,12 +110,13 @@ def _alive(pid):
         return False
 
 
-def rotor_scene(tmp_path, base="floating-cube-2d", fraction=0.3):
-    """A built-in scene with a constant-fraction rotor added."""
+def rotor_scene(tmp_path, base="floating-cube-2d", fraction=0.3, model="constant-fraction",
+                extra=""):
+    """A built-in scene with a rotor added."""
     src = os.path.join(os.path.dirname(__file__), "..", "services", "scenes", f"{base}.toml")
-    f = tmp_path / f"{base}-rotor.toml"
+    f = tmp_path / f"{base}-{model}.toml"
     f.write_text(open(src).read().replace(f'name = "{base}"', f'name = "{base}-rotor"')
-                 + f'\n[rotor]\nmodel = "constant-fraction"\nfraction = {fraction}\n')
+                 + f'\n[rotor]\nmodel = "{model}"\nfraction = {fraction}\n{extra}')
     return str(f)
 
 

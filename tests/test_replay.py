@@ -49,6 +49,30 @@ def test_replay_with_another_model_gives_other_loads(rotor_log, tmp_path):
     assert all(r.msg.source == "replay-rotor:momentum-ground-effect" for r in by_topic(recs, "/replay_rotor/loads"))
 
 
+def test_ground_effect_sees_the_sph_surface_live_and_in_replay(tmp_path):
+    """momentum-ground-effect over a cube dropping into water: the rotor's water level is the
+    SPH free surface around the hub; a replay with the same model reproduces the loads exactly."""
+    scene = rotor_scene(tmp_path, "cube-drop-2d", 0.5, "momentum-ground-effect",
+                        "radius = 0.6\nhub = [0.0, 0.0, 0.5]\n")
+    over = {"sph.dp": 0.1, "time.end": 0.45}
+    res = launch(scene, over, out_dir=str(tmp_path), quiet=True)
+    assert res.ok, res.message
+    recs, _ = records(res.log)
+    surf = [r.msg.level for r in by_topic(recs, "/sph/surface")]
+    assert len(surf) == res.progress["steps"] and abs(np.median(surf) - 1.5) < 0.1
+    lift = np.array([r.msg.force.z for r in by_topic(recs, "/rotor/loads")])
+    assert lift[-1] > lift[0]  # more lift as the hub nears the water
+    out = replay_rotor(res.log, "momentum-ground-effect", {"radius": 0.6, "fraction": 0.5},
+                       tmp_path / "again.mcap")
+    assert out["identical_to_recorded"] is True
+    from services.scene import load_scene
+    from services.simulate import build_run
+    from sph_engine.solver import advance
+    run = build_run(load_scene(scene, over))
+    advance(run, 0.45)
+    assert run.bodies[0].state.x[2] == pytest.approx(res.final_state.position.z, rel=1e-9)
+
+
 def test_cli_replay_rotor_and_info_plot_export(rotor_log, tmp_path):
     env = dict(os.environ)
     r = subprocess.run([sys.executable, "-m", "services.cli", "replay", str(rotor_log), "--rotor",
