@@ -139,3 +139,13 @@ def kinetic_energy(state: BodyState, body: Body) -> float:
 
 def angular_momentum_world(state: BodyState, body: Body) -> np.ndarray:
     return quat.to_matrix(state.q) @ (body.props.inertia @ state.omega)
+
+
+def point_acceleration(state: BodyState, r_body) -> np.ndarray:
+    """Kinematic acceleration [m/s^2, world] of body points r_body (N, 3) about the CG:
+    a = a_cg + alpha x r + omega x (omega x r) (virtual accelerometers; gravity not included)."""
+    rot = quat.to_matrix(state.q)
+    r = np.atleast_2d(r_body) @ rot.T
+    w = rot @ state.omega
+    al = rot @ state.alpha
+    return state.acc + np.cross(al, r) + np.cross(w, np.cross(w, r))

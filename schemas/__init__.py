@@ -73,6 +73,8 @@ Loads = _CLASSES["Loads"]
 RunControl = _CLASSES["RunControl"]
 Progress = _CLASSES["Progress"]
 Surface = _CLASSES["Surface"]
+Accelerometers = _CLASSES["Accelerometers"]
+SkinPressure = _CLASSES["SkinPressure"]
 
 
 class DecodeError(ValueError):

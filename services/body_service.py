@@ -1,5 +1,7 @@
 """The 6-DOF fuselage dynamics service: publishes body state k, waits for the fluid (and rotor)
 loads of step k, integrates to k+1 with the dt the SPH service chose."""
+import numpy as np
+
 import rigid_body
 import schemas
 from sph_engine.coupling import angular_velocity_world, body_loads, gravity_3d
@@ -27,6 +29,19 @@ def frame_message(t: float, s: rigid_body.BodyState):
     return m
 
 
+def accelerometer_points(cfg):
+    """Names and body-frame positions (about the CG) of the scene's virtual accelerometers."""
+    if not cfg.accelerometers:
+        return [], np.zeros((0, 3))
+    if cfg.cg:
+        cg = np.asarray(cfg.cg, float)
+    else:  # the uniform body's centre of mass, as body_mesh uses
+        from sph_engine.mesh_particles import load_mesh
+        cg = np.asarray(load_mesh(cfg.file, cfg.units)[0].center_mass, float)
+    names = [n for n, _ in cfg.accelerometers]
+    return names, np.array([np.asarray(p, float) - cg for _, p in cfg.accelerometers])
+
+
 def main(config: dict) -> int:
     return serve(config, _work)
 
@@ -40,6 +55,8 @@ def _work(part) -> None:
     frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame"))
     sph_in = part.inbox("sph", "loads")
     rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
+    names, points = accelerometer_points(scene.bodies[0])
+    acc_pub = part.publisher("accelerometers") if names else None
     part.announce()
     part.wait_start(config.get("start_timeout_s", 120.0))
     deadline = service_deadline(config)
@@ -47,6 +64,10 @@ def _work(part) -> None:
     k, t, next_frame = 0, 0.0, 0.0
     while True:
         pub.put(schemas.encode(state_message(k, t, state)))
+        if acc_pub is not None:
+            a = rigid_body.point_acceleration(state, points)
+            acc_pub.put(schemas.encode(schemas.Accelerometers(
+                step=k, sim_time=t, names=names, acceleration=[schemas.vec3(v) for v in a])))
         if t >= next_frame:
             frames.put(frame_message(t, state).SerializeToString())
             next_frame += scene.time.output_every

@@ -8,7 +8,7 @@ from sph_engine.solver import StabilityError
 
 from .scene import SceneError, builtin_scenes, describe, load_scene, scene_to_dict, to_toml
 
-DEFAULT_SCENE = "dam-break-2d"
+DEFAULT_SCENE = "heli-drop-calm"
 
 
 def _cmd_scenes(args) -> int:

@@ -17,6 +17,8 @@ TOPICS = {
     ("rotor", "loads"): schemas.Loads,
     ("sph", "progress"): schemas.Progress,
     ("sph", "surface"): schemas.Surface,
+    ("sph", "skin_pressure"): schemas.SkinPressure,
+    ("body", "accelerometers"): schemas.Accelerometers,
     ("launcher", "control"): schemas.RunControl,
 }
 

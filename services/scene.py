@@ -48,19 +48,33 @@ class Boundary:
 
 @dataclass(frozen=True)
 class BodyConfig:
-    """A floating box body. 2D mass and inertia are per metre of depth."""
-    size: tuple
+    """A floating body: a box, or a closed STL mesh (3D). 2D mass and inertia are per metre of
+    depth."""
+    size: tuple                   # box size, or the mesh's extents (derived) [m]
     center: tuple                 # initial CG [m]
     density: float = 0.0          # [kg/m^3] (or mass)
     mass: float = 0.0             # [kg]
     velocity: tuple = ()          # initial CG velocity [m/s]
     fixed: tuple = ()             # held degrees of freedom (2D: x, z, rotation)
     added_mass: float = 0.0       # [kg], added-mass stabilisation of explicit coupling
-    shape: str = "box"
+    shape: str = "box"            # "box" or "stl"
+    file: str = ""                # stl: the mesh (absolute, or relative to the scene file)
+    units: str = "m"              # stl: units of the mesh file
+    cg: tuple = ()                # stl: CG in mesh coordinates [m] (default: uniform body's)
+    inertia: tuple = ()           # stl: (Ixx, Iyy, Izz) or 9 entries, about the CG [kg m^2]
+    pitch: float = 0.0            # initial nose-up pitch [deg]
+    accelerometers: tuple = ()    # ((name, (x, y, z) in mesh coordinates), ...)
 
     @property
     def body_mass(self) -> float:
-        return self.mass if self.mass > 0 else self.density * math.prod(self.size)
+        return self.mass if self.mass > 0 else self.density * self.volume
+
+    @property
+    def volume(self) -> float:
+        if self.shape == "stl":
+            from sph_engine.mesh_particles import load_mesh
+            return float(load_mesh(self.file, self.units)[0].volume)
+        return math.prod(self.size)
 
 
 @dataclass(frozen=True)
@@ -286,6 +300,39 @@ def _parse_rotor(src, table, has_body):
     return cfg
 
 
+def _parse_stl(src, path, b, dim):
+    """The STL fields of a body: the mesh is loaded (and checked) now, so a bad mesh stops the
+    scene before any work; returns (fields, extents)."""
+    from sph_engine.mesh_particles import MeshError, UNITS, load_mesh
+    if dim != 3:
+        raise _err(src, f"{path}.shape", "an STL body needs a 3D tank")
+    if "file" not in b:
+        raise _err(src, f"{path}.file", "missing (required for shape = \"stl\")")
+    f = _scalar(src, f"{path}.file", b["file"], str)
+    p = Path(f)
+    if not p.is_absolute():
+        base = Path(src).parent if Path(src).is_file() else resources.files("services") / "scenes"
+        p = Path(str(base)) / p
+    units = _scalar(src, f"{path}.units", b.get("units", "m"), str, tuple(UNITS))
+    try:
+        mesh, _ = load_mesh(p, units, name=f"{path}.file {f}")
+    except MeshError as e:
+        raise _err(src, f"{path}.file", str(e)) from None
+    cg = _vector(src, f"{path}.cg", b["cg"], 3) if "cg" in b else ()
+    inertia = ()
+    if "inertia" in b:
+        inertia = _vector(src, f"{path}.inertia", b["inertia"])
+        if len(inertia) not in (3, 9):
+            raise _err(src, f"{path}.inertia", f"expected 3 (principal) or 9 entries, got {len(inertia)}")
+    acc = []
+    for j, a in enumerate(b.get("accelerometers", [])):
+        _check_keys(src, f"{path}.accelerometers[{j}]", a, {"name", "position"})
+        acc.append((_scalar(src, f"{path}.accelerometers[{j}].name", a.get("name", f"acc{j}"), str),
+                    _vector(src, f"{path}.accelerometers[{j}].position", a.get("position"), 3)))
+    return ({"file": str(p), "units": units, "cg": cg, "inertia": inertia,
+             "accelerometers": tuple(acc)}, tuple(float(e) for e in mesh.extents))
+
+
 def _parse_bodies(src, tables, tank_size) -> tuple:
     if not isinstance(tables, list):
         raise _err(src, "body", "expected an array of tables ([[body]])")
@@ -295,10 +342,21 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
     for i, b in enumerate(tables):
         path = f"body[{i}]"
         _check_keys(src, path, b, keys)
-        for k in ("size", "center"):
+        shape = _scalar(src, f"{path}.shape", b.get("shape", "box"), str, ("box", "stl"))
+        extra = {}
+        if shape == "stl":
+            extra, size = _parse_stl(src, path, b, dim)
+            required = ("center",)
+        else:
+            required = ("size", "center")
+            for k in ("file", "units", "cg", "inertia", "accelerometers"):
+                if k in b:
+                    raise _err(src, f"{path}.{k}", "only for shape = \"stl\"")
+        for k in required:
             if k not in b:
                 raise _err(src, f"{path}.{k}", "missing (required)")
-        size = _vector(src, f"{path}.size", b["size"], dim)
+        if shape == "box":
+            size = _vector(src, f"{path}.size", b["size"], dim)
         center = _vector(src, f"{path}.center", b["center"], dim)
         for d in range(dim):
             if size[d] <= 0:
@@ -317,9 +375,12 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
         added = _scalar(src, f"{path}.added_mass", b.get("added_mass", 0.0), float)
         if added < 0:
             raise _err(src, f"{path}.added_mass", f"must be >= 0, got {added}")
+        pitch = b.get("pitch", 0.0)
+        if isinstance(pitch, bool) or not isinstance(pitch, (int, float)):
+            raise _err(src, f"{path}.pitch", f"expected a number of degrees, got {pitch!r}")
         out.append(BodyConfig(size=size, center=center, density=density, mass=mass,
-                              velocity=vel, fixed=tuple(fixed), added_mass=added,
-                              shape=_scalar(src, f"{path}.shape", b.get("shape", "box"), str, ("box",))))
+                              velocity=vel, fixed=tuple(fixed), added_mass=added, shape=shape,
+                              pitch=float(pitch), **extra))
     return tuple(out)
 
 
@@ -386,9 +447,18 @@ def scene_to_dict(scene: Scene) -> dict:
         "time": dataclasses.asdict(scene.time),
         "fluid": [{"min": list(b.min), "max": list(b.max)} for b in scene.fluid],
     } | ({"rotor": {"model": scene.rotor.model, "hub": list(scene.rotor.hub)} | scene.rotor.param_dict}
-         if scene.rotor else {}) | ({"body": [{k: (list(v) if isinstance(v, tuple) else v)
-                    for k, v in dataclasses.asdict(b).items() if v not in (0.0, ())}
-                   for b in scene.bodies]} if scene.bodies else {})
+         if scene.rotor else {}) | ({"body": [_body_dict(b) for b in scene.bodies]} if scene.bodies else {})
+
+
+def _body_dict(b: BodyConfig) -> dict:
+    out = {}
+    for k, v in dataclasses.asdict(b).items():
+        if v in (0.0, (), "") or (k == "size" and b.shape == "stl") or (k == "units" and b.shape == "box"):
+            continue
+        if k == "accelerometers":
+            v = [{"name": n, "position": list(p)} for n, p in v]
+        out[k] = list(v) if isinstance(v, tuple) else v
+    return out
 
 
 def describe(scene: Scene) -> str:
@@ -406,6 +476,8 @@ def to_toml(data: dict) -> str:
             return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(val(x) for x in v) + "]"
+        if isinstance(v, dict):  # inline table
+            return "{" + ", ".join(f"{k} = {val(x)}" for k, x in v.items()) + "}"
         return repr(v)
     lines, tables, arrays = [], [], []
     for k, v in data.items():

@@ -6,7 +6,7 @@ import numpy as np
 
 import rigid_body
 from sph_engine.bodies import BODY, BodyParticles, box_surface
-from sph_engine.coupling import InProcessBody
+from sph_engine.coupling import InProcessBody, pose_in_dim
 from sph_engine.eos import hydrostatic_density, tait_b
 from sph_engine.particles import Particles, make_particles
 from sph_engine.solver import Run, advance, prepare
@@ -15,6 +15,21 @@ from sph_engine.interaction import FLUID
 from .scene import BodyConfig, Scene, wall_layers
 
 DOF_2D = {"x": "x", "z": "z", "rotation": "pitch"}
+
+
+def pitch_quaternion(deg: float) -> np.ndarray:
+    """Nose-up pitch: x forward-to-aft means nose-up is a positive rotation about +y."""
+    a = np.radians(deg)
+    return np.array([np.cos(a / 2), 0.0, np.sin(a / 2), 0.0])
+
+
+def body_mesh(cfg: BodyConfig):
+    """The STL body's mesh in body axes: metres, CG at the origin (unrotated)."""
+    from sph_engine.mesh_particles import load_mesh
+    mesh, _ = load_mesh(cfg.file, cfg.units)
+    cg = np.asarray(cfg.cg, float) if cfg.cg else np.asarray(mesh.center_mass, float)
+    mesh.apply_translation(-cg)
+    return mesh
 
 
 def rigid_body_of(cfg: BodyConfig, dim: int):
@@ -27,8 +42,40 @@ def rigid_body_of(cfg: BodyConfig, dim: int):
         v3 = (cfg.velocity[0], 0.0, cfg.velocity[1])
     else:
         size3, fixed, x3, v3 = cfg.size, cfg.fixed, cfg.center, cfg.velocity
-    body = rigid_body.make_body(rigid_body.box(size3, m), fixed=fixed, added_mass=cfg.added_mass)
-    return body, rigid_body.initial_state(x3, v=v3)
+    if cfg.shape == "stl":
+        inertia = None
+        if cfg.inertia:
+            inertia = np.diag(cfg.inertia) if len(cfg.inertia) == 3 else np.reshape(cfg.inertia, (3, 3))
+        props = rigid_body.from_mesh(body_mesh(cfg), mass=m, cg=np.zeros(3), inertia=inertia,
+                                     name=cfg.file)
+    else:
+        props = rigid_body.box(size3, m)
+    body = rigid_body.make_body(props, fixed=fixed, added_mass=cfg.added_mass)
+    q = pitch_quaternion(cfg.pitch) if dim == 3 else np.array([np.cos(np.radians(cfg.pitch) / 2), 0.0,
+                                                              -np.sin(np.radians(cfg.pitch) / 2), 0.0])
+    return body, rigid_body.initial_state(x3, v=v3, q=q)
+
+
+def body_geometry(cfg: BodyConfig, scene: Scene, layers: int):
+    """(offsets, normals) in body axes about the CG, and the world mesh (STL) or None."""
+    o = scene.sph
+    if cfg.shape != "stl":
+        offsets, normals = box_surface(cfg.size, o.dp, layers, scene.boundary.fill)
+        if cfg.pitch and scene.dim == 2:
+            raise ValueError("an initial pitch of a box body is not supported yet")
+        return offsets, normals, None
+    from rigid_body import quaternion as quat
+    from sph_engine.mesh_particles import mesh_particles
+    mesh = body_mesh(cfg)
+    rot = quat.to_matrix(pitch_quaternion(cfg.pitch))
+    world = mesh.copy()
+    tf = np.eye(4)
+    tf[:3, :3] = rot
+    tf[:3, 3] = cfg.center
+    world.apply_transform(tf)
+    pts, nrm, _ = mesh_particles(world, o.dp, layers, scene.boundary.fill)
+    c = np.asarray(cfg.center, float)[:, None]
+    return np.ascontiguousarray(rot.T @ (pts - c)), np.ascontiguousarray(rot.T @ nrm), world
 
 
 def rotor_of(scene: Scene, body: "rigid_body.Body"):
@@ -77,11 +124,18 @@ def _add_bodies(scene: Scene, p: Particles, link_factory=None):
     next_pid = p.n
     for cfg in scene.bodies:
         c = np.asarray(cfg.center)[:, None]
+        offsets, normals, world = body_geometry(cfg, scene, layers)
         inside = np.all(np.abs(p.pos - c) < 0.5 * np.asarray(cfg.size)[:, None], axis=0)
+        if world is not None:  # a mesh: the fluid lattice points inside it
+            from sph_engine.mesh_particles import inside_mesh
+            lo, hi = world.bounds
+            box = np.all((p.pos >= lo[:, None]) & (p.pos <= hi[:, None]), axis=0) & (p.kind == FLUID)
+            inside = np.zeros(p.n, bool)
+            inside[np.flatnonzero(box)] = inside_mesh(world, p.pos[:, box].T)
         keep &= ~(inside & (p.kind == FLUID))
-        offsets, normals = box_surface(cfg.size, o.dp, layers, scene.boundary.fill)
         geom = BodyParticles(offsets, normals, next_pid)
-        pos = offsets + c
+        body0, state0 = rigid_body_of(cfg, scene.dim)
+        pos = np.asarray(pose_in_dim(state0, scene.dim)[1]) @ offsets + c
         k = offsets.shape[1]
         depth = np.maximum(o.still_water_level - pos[-1], 0.0)
         parts.append(Particles(pos=pos, vel=np.zeros_like(pos),
@@ -90,7 +144,7 @@ def _add_bodies(scene: Scene, p: Particles, link_factory=None):
                                kind=np.full(k, BODY, np.int8),
                                pid=np.arange(next_pid, next_pid + k, dtype=np.int32)))
         next_pid += k
-        body, state = rigid_body_of(cfg, scene.dim)
+        body, state = body0, state0
         if link_factory is not None:
             links.append(link_factory(geom, body, state))
         else:

@@ -119,8 +119,27 @@ def _work(part) -> None:
             step=run.step, sim_time=run.t, end_time=scene.time.end, particles=run.p.n,
             wall_s=run.wall_s, done=done, message=message)))
 
+    skin = None
+    if scene.bodies and scene.boundary.body == "dbc":
+        from sph_engine.bodies import skin_patches
+        g0 = run.bodies[0].geometry
+        idx, centres = skin_patches(g0.offsets, 3.0 * scene.sph.dp)
+        c3 = np.zeros((centres.shape[1], 3))
+        if scene.dim == 2:
+            c3[:, 0], c3[:, 2] = centres
+        else:
+            c3[:] = centres.T
+        skin = (g0, idx, [schemas.vec3(c) for c in c3], part.publisher("skin_pressure"))
+
     def on_output(run):
         frames.put(point_cloud(run).SerializeToString())
+        if skin is not None:
+            from sph_engine.bodies import skin_pressure
+            g0, idx, centres, pub = skin
+            pr = skin_pressure(run.p.rho, run.p.pid, g0.first_pid, idx, len(centres),
+                               scene.sph.rho0, run.b, scene.sph.gamma)
+            pub.put(schemas.encode(schemas.SkinPressure(step=run.step, sim_time=run.t,
+                                                        centres=centres, pressure=pr.tolist())))
 
     def progress(run):
         part.raise_if_stopped()

@@ -134,3 +134,25 @@ def body_wrench(pos, acc, mass, pid, first_pid, m_body, x_cg, scratch):
         for a in range(scratch.shape[0]):
             out[a] += scratch[a, k]
     return out
+
+
+def skin_patches(offsets, patch: float):
+    """Group body particles into patches: body-frame cubes of side `patch`. Returns (patch id
+    per particle, patch centres (3 or 2, P))."""
+    keys = np.floor(offsets / patch).astype(np.int64)
+    uniq, idx = np.unique(keys, axis=1, return_inverse=True)
+    idx = idx.ravel()
+    counts = np.bincount(idx)
+    centres = np.stack([np.bincount(idx, weights=offsets[d]) / counts for d in range(offsets.shape[0])])
+    return idx, centres
+
+
+def skin_pressure(rho, pid, first_pid, patch_idx, n_patches, rho0, b, gamma):
+    """Mean gauge pressure [Pa] per patch from the body particles' densities (Tait, paper
+    eq. 36; DBC body particles carry the fluid pressure at the wall)."""
+    k = pid - first_pid
+    sel = (k >= 0) & (k < patch_idx.size)
+    p = b * ((rho[sel] / rho0) ** gamma - 1.0)
+    ids = patch_idx[k[sel]]
+    return np.bincount(ids, weights=p, minlength=n_patches) / np.maximum(
+        np.bincount(ids, minlength=n_patches), 1)
