@@ -75,6 +75,7 @@ Progress = _CLASSES["Progress"]
 Surface = _CLASSES["Surface"]
 Accelerometers = _CLASSES["Accelerometers"]
 SkinPressure = _CLASSES["SkinPressure"]
+Monitors = _CLASSES["Monitors"]
 
 
 class DecodeError(ValueError):

@@ -35,8 +35,10 @@ def _cmd_run(args) -> int:
     if args.in_process:
         from .simulate import run_scene, summary
         print("components: sph (in-process fluid solver" + (", in-process bodies)" if scene.bodies else ")"))
+        from .simulate import monitor_line
         run = run_scene(scene)
         print(summary(run))
+        print(monitor_line(*run.stats["monitors"]))
         for b in run.bodies:
             print(f"body        x = {b.state.x.round(4).tolist()} m, v = {b.state.v.round(4).tolist()} m/s")
         return 0

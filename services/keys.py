@@ -18,6 +18,7 @@ TOPICS = {
     ("sph", "progress"): schemas.Progress,
     ("sph", "surface"): schemas.Surface,
     ("sph", "skin_pressure"): schemas.SkinPressure,
+    ("sph", "monitors"): schemas.Monitors,
     ("body", "accelerometers"): schemas.Accelerometers,
     ("launcher", "control"): schemas.RunControl,
 }

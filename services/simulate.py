@@ -201,6 +201,37 @@ class Progress:
             self.stream.flush()
 
 
+def inside_bodies(scene: Scene, run: Run):
+    """pos (dim, M) -> mask of points inside any body (boxes exactly, meshes by closest point),
+    at the bodies' current poses; None without bodies."""
+    if not run.bodies:
+        return None
+    from sph_engine.mesh_particles import inside_mesh
+
+    def test(pos):
+        mask = np.zeros(pos.shape[1], bool)
+        for cfg, b in zip(scene.bodies, run.bodies):
+            x, rot, _, _ = b.pose()
+            local = rot.T @ (pos - np.asarray(x)[:, None])
+            if cfg.shape == "stl":
+                near = np.all(np.abs(local) < max(cfg.size), axis=0)
+                if near.any():
+                    mesh = body_mesh(cfg)
+                    mask[np.flatnonzero(near)] |= inside_mesh(mesh, local[:, near].T)
+            else:
+                mask |= np.all(np.abs(local) < 0.5 * np.asarray(cfg.size)[:, None], axis=0)
+        return mask
+    return test
+
+
+def monitor_line(first: dict, last: dict) -> str:
+    e0 = first["kinetic"] + first["potential"]
+    e1 = last["kinetic"] + last["potential"]
+    return (f"monitors    fluid mass {last['fluid_mass']:.6g} kg (change {last['fluid_mass'] - first['fluid_mass']:.1e}), "
+            f"fluid energy {e1:.6g} J ({100 * (e1 - e0) / max(abs(e0), 1e-30):+.3f} %), "
+            f"leaked {last['leaked']}, inside a body {last['inside_body']}")
+
+
 def summary(run: Run) -> str:
     p = run.p
     fluid = p.kind == FLUID
@@ -223,8 +254,13 @@ def run_scene(scene: Scene, stream=sys.stderr) -> Run:
     advance(run, scene.time.end, max_steps=1)  # compile (or load from cache) outside the timing
     run.stats["first_step_s"] = time.perf_counter() - t0
     run.wall_s, run.wall_steps = 0.0, 0
+    from sph_engine.diagnostics import monitors
+    inside = inside_bodies(scene, run)
+    run.stats["monitors"] = [monitors(run, scene.tank_size, inside)]
     bar = Progress(scene.time.end, stream)
-    advance(run, scene.time.end, progress=bar)
+    advance(run, scene.time.end, progress=bar, output_dt=scene.time.output_every,
+            on_output=lambda r: None)
+    run.stats["monitors"].append(monitors(run, scene.tank_size, inside))
     bar(run)
     bar.done()
     return run

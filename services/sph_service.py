@@ -131,8 +131,22 @@ def _work(part) -> None:
             c3[:] = centres.T
         skin = (g0, idx, [schemas.vec3(c) for c in c3], part.publisher("skin_pressure"))
 
+    from sph_engine.diagnostics import monitors
+    from .simulate import inside_bodies, monitor_line
+    inside = inside_bodies(scene, run)
+    mon_pub = part.publisher("monitors")
+    seen = []
+
     def on_output(run):
         frames.put(point_cloud(run).SerializeToString())
+        m = monitors(run, scene.tank_size, inside)
+        if seen:
+            seen[1:] = [m]  # first and latest
+        else:
+            seen.append(m)
+        mon_pub.put(schemas.encode(schemas.Monitors(
+            step=run.step, sim_time=run.t, fluid_mass=m["fluid_mass"], kinetic_energy=m["kinetic"],
+            potential_energy=m["potential"], leaked=m["leaked"], inside_body=m["inside_body"])))
         if skin is not None:
             from sph_engine.bodies import skin_pressure
             g0, idx, centres, pub = skin
@@ -148,6 +162,8 @@ def _work(part) -> None:
     advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
             progress=progress)
     text = summary(run)
+    if len(seen) == 2:
+        text += "\n" + monitor_line(seen[0], seen[1])
     if links and run.step > 1:
         text += (f"\nexchange    {1e3 * links[0].wait_s / (run.step - 1):.3f} ms per step "
                  f"waiting for the body state ({100 * links[0].wait_s / max(run.wall_s, 1e-9):.1f} % of stepping)")
