@@ -63,6 +63,18 @@ def _cmd_run(args) -> int:
 
 def _cmd_validate(args) -> int:
     from .validate import _cases, format_table
+    if args.all:
+        import json as _json
+        from .validate_all import plot, run_all, table, write_record
+        res = run_all(budget_s=args.budget, quiet=True, stream=sys.stderr)
+        write_record(res, args.record)
+        if args.plot:
+            plot(res, args.plot)
+        print(_json.dumps(res, default=float) if args.json else table(res))
+        print(f"record: {args.record}" + (f"; plot: {args.plot}" if args.plot else ""), file=sys.stderr)
+        return 0 if res["passed"] else 1
+    if not args.case:
+        raise SceneError("validate: give a CASE or --all")
     CASES = _cases()
     if args.case not in CASES:
         raise SceneError(f"validate: unknown case {args.case!r} (cases: {', '.join(CASES)})")
@@ -70,6 +82,8 @@ def _cmd_validate(args) -> int:
         if not dp > 0:
             raise SceneError(f"validate: --dp must be positive, got {dp}")
     extra = {"plot": args.plot} if args.plot else {}
+    if args.case not in _cases():
+        raise SceneError(f"validate: unknown case {args.case!r} (cases: {', '.join(_cases())})")
     if extra and args.case != "cube-drop-2d":
         raise SceneError(f"validate: --plot is available for cube-drop-2d, not {args.case}")
     result = CASES[args.case](args.dp, quiet=args.json, **extra)
@@ -203,11 +217,14 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--vtk", help="folder for VTK files")
     ex.set_defaults(func=_cmd_export)
     val = sub.add_parser("validate", help="run a validation case against its reference")
-    val.add_argument("case", help="hydrostatic | dam-break-2d | buoyancy-tables | "
-                                  "floating-cube-2d | floating-cube-3d | cube-drop-2d")
+    val.add_argument("case", nargs="?", help="hydrostatic | dam-break-2d | buoyancy-tables | "
+                                             "floating-cube-2d | floating-cube-3d | cube-drop-2d")
+    val.add_argument("--all", action="store_true", help="every case at three resolutions")
+    val.add_argument("--budget", type=float, help="with --all: a wall-time budget [s]")
+    val.add_argument("--record", default="validation.json", help="with --all: the JSON record")
     val.add_argument("--dp", type=float, nargs="+", help="resolutions [m] (default: the case's)")
     val.add_argument("--json", action="store_true", help="print one JSON object")
-    val.add_argument("--plot", help="write the case's figure to this PNG (cube-drop-2d)")
+    val.add_argument("--plot", help="write the figure to this PNG (cube-drop-2d, or --all)")
     val.set_defaults(func=_cmd_validate)
     return ap
 
