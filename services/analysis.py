@@ -98,84 +98,66 @@ def plot(path, out_dir) -> list:
         if not files:
             raise ValueError(f"{path}: neither body states nor particle frames; nothing to plot")
         return files
-    panels = [("body_height.png", "CG height [m]", h["x"][:, 2]),
-              ("vertical_velocity.png", "vertical velocity [m/s]", h["v"][:, 2]),
-              ("vertical_acceleration.png", "vertical acceleration [m/s$^2$]", h["a"][:, 2])]
-    for fname, label, y in panels:
+    def history(fname, ylabel, curves, title=""):
+        """One time-history PNG: curves is [(t, y, label or None), ...]."""
         fig, ax = plt.subplots(figsize=(7, 3.5))
-        ax.plot(h["t"], y, lw=1)
+        for t, y, label in curves:
+            ax.plot(t, y, lw=1, label=label)
         ax.set_xlabel("time [s]")
-        ax.set_ylabel(label)
+        ax.set_ylabel(ylabel)
+        if title:
+            ax.set_title(title)
+        if any(label for _, _, label in curves):
+            ax.legend()
         ax.grid(alpha=0.3)
         fig.tight_layout()
         fig.savefig(out / fname, dpi=110)
         plt.close(fig)
         files.append(out / fname)
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(h["t"], h["pitch"], label="pitch", lw=1)
-    ax.plot(h["t"], h["roll"], label="roll", lw=1)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("attitude [deg]")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "attitude.png", dpi=110)
-    plt.close(fig)
-    files.append(out / "attitude.png")
+
+    t = h["t"]
+    history("body_height.png", "CG height [m]", [(t, h["x"][:, 2], None)])
+    history("vertical_velocity.png", "vertical velocity [m/s]", [(t, h["v"][:, 2], None)])
+    history("vertical_acceleration.png", "vertical acceleration [m/s$^2$]", [(t, h["a"][:, 2], None)])
+    history("attitude.png", "attitude [deg]", [(t, h["pitch"], "pitch"), (t, h["roll"], "roll")])
     acc = by_topic(recs, "/body/accelerometers")
     if acc:
-        names = list(acc[0].msg.names)
-        t = np.array([r.msg.sim_time for r in acc])
+        ta = np.array([r.msg.sim_time for r in acc])
         az = np.array([[v.z for v in r.msg.acceleration] for r in acc])
-        fig, ax = plt.subplots(figsize=(7, 3.5))
-        for j, n in enumerate(names):
-            ax.plot(t, az[:, j] / 9.81, lw=1, label=n)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("vertical acceleration [g]")
-        ax.set_title("virtual accelerometers (kinematic, world z)")
-        ax.legend()
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / "accelerometers.png", dpi=110)
-        plt.close(fig)
-        files.append(out / "accelerometers.png")
+        history("accelerometers.png", "vertical acceleration [g]",
+                [(ta, az[:, j] / 9.81, n) for j, n in enumerate(acc[0].msg.names)],
+                "virtual accelerometers (kinematic, world z)")
     skin = by_topic(recs, "/sph/skin_pressure")
     if skin:
-        peak = max(skin, key=lambda r: float(np.abs(np.asarray(r.msg.pressure)).sum()))
-        c = np.array([[v.x, v.y, v.z] for v in peak.msg.centres])
-        pr = np.asarray(peak.msg.pressure) / 1e3
-        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6))
-        lower = c[:, 2] <= np.median(c[:, 2])
-        sc = ax1.scatter(c[lower, 0], c[lower, 1], c=pr[lower], s=18, cmap="viridis")
-        ax1.set_title(f"skin pressure at peak load, t = {peak.msg.sim_time:.3f} s (lower half, seen from below)")
-        ax1.set_xlabel("x [m] (body axes, aft +)")
-        ax1.set_ylabel("y [m]")
-        ax1.set_aspect("equal")
-        fig.colorbar(sc, ax=ax1, label="pressure [kPa]")
-        sc2 = ax2.scatter(c[:, 0], c[:, 2], c=pr, s=18, cmap="viridis")
-        ax2.set_xlabel("x [m]")
-        ax2.set_ylabel("z [m]")
-        ax2.set_aspect("equal")
-        ax2.set_title("side view")
-        fig.colorbar(sc2, ax=ax2, label="pressure [kPa]")
-        fig.tight_layout()
-        fig.savefig(out / "skin_pressure.png", dpi=110)
-        plt.close(fig)
-        files.append(out / "skin_pressure.png")
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    for name in ("sph", "rotor"):
-        if f"{name}_t" in h:
-            ax.plot(h[f"{name}_t"], h[f"{name}_force"][:, 2] / 1e3, lw=1,
-                    label={"sph": "fluid", "rotor": "rotor"}[name])
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("vertical force [kN] (2D: per m depth)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "forces.png", dpi=110)
-    plt.close(fig)
-    files.append(out / "forces.png")
+        files.append(plot_skin(skin, out / "skin_pressure.png"))
+    history("forces.png", "vertical force [kN] (2D: per m depth)",
+            [(h[f"{n}_t"], h[f"{n}_force"][:, 2] / 1e3, label)
+             for n, label in (("sph", "fluid"), ("rotor", "rotor")) if f"{n}_t" in h])
     return files
+
+
+def plot_skin(skin, path):
+    """Skin pressure at peak load (the frame with the largest summed |p|), from below and aside."""
+    import matplotlib.pyplot as plt
+    peak = max(skin, key=lambda r: float(np.abs(np.asarray(r.msg.pressure)).sum()))
+    c = np.array([[v.x, v.y, v.z] for v in peak.msg.centres])
+    pr = np.asarray(peak.msg.pressure) / 1e3
+    lower = c[:, 2] <= np.median(c[:, 2])
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6))
+    views = ((lower, 1, "y [m]", f"skin pressure at peak load, t = {peak.msg.sim_time:.3f} s "
+                                 f"(lower half, seen from below)"),
+             (np.ones(len(c), bool), 2, "z [m]", "side view"))
+    for ax, (sel, k, ylabel, title) in zip(axes, views):
+        sc = ax.scatter(c[sel, 0], c[sel, k], c=pr[sel], s=18, cmap="viridis")
+        ax.set_xlabel("x [m] (body axes, aft +)")
+        ax.set_ylabel(ylabel)
+        ax.set_aspect("equal")
+        ax.set_title(title)
+        fig.colorbar(sc, ax=ax, label="pressure [kPa]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def export_csv(path, out_dir) -> list:
