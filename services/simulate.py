@@ -208,15 +208,17 @@ def inside_bodies(scene: Scene, run: Run):
         return None
     from sph_engine.mesh_particles import inside_mesh
 
+    meshes = [body_mesh(cfg) if cfg.shape == "stl" else None for cfg in scene.bodies]
+
     def test(pos):
         mask = np.zeros(pos.shape[1], bool)
-        for cfg, b in zip(scene.bodies, run.bodies):
+        for cfg, b, mesh in zip(scene.bodies, run.bodies, meshes):
             x, rot, _, _ = b.pose()
             local = rot.T @ (pos - np.asarray(x)[:, None])
-            if cfg.shape == "stl":
-                near = np.all(np.abs(local) < max(cfg.size), axis=0)
+            if mesh is not None:  # closest-point test only inside the mesh's own bounds
+                lo, hi = mesh.bounds
+                near = np.all((local >= lo[:, None]) & (local <= hi[:, None]), axis=0)
                 if near.any():
-                    mesh = body_mesh(cfg)
                     mask[np.flatnonzero(near)] |= inside_mesh(mesh, local[:, near].T)
             else:
                 mask |= np.all(np.abs(local) < 0.5 * np.asarray(cfg.size)[:, None], axis=0)
