@@ -59,7 +59,7 @@ def _load():
     text = (resources.files("schemas") / "proto" / PROTO_FILE).read_text()
     fdp = parse_proto(text, f"ditch/{PROTO_FILE}")
     pool = descriptor_pool.DescriptorPool()
-    fd = pool.Add(fdp)
+    pool.Add(fdp)
     classes = {m.name: message_factory.GetMessageClass(pool.FindMessageTypeByName(
         f"{fdp.package}.{m.name}")) for m in fdp.message_type}
     return fdp, classes

@@ -7,7 +7,6 @@ flushed every second so a crash loses at most the last second. log_time = run ep
 import json
 import queue
 import sys
-import threading
 import time
 
 from mcap.writer import CompressionType, Writer

@@ -12,7 +12,7 @@ from sph_engine import terms
 from sph_engine.bodies import BODY, BodyParticles, body_wrench, box_surface, place_body, rotation_2d
 from sph_engine.interaction import FLUID
 from sph_engine.particles import Particles, fluid_block
-from sph_engine.solver import SPHOptions, advance, forces, prepare, sort_by_cell, step
+from sph_engine.solver import SPHOptions, advance, forces, prepare, sort_by_cell
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -1,5 +1,4 @@
 """Rotor models against reference README section 7, the 2/3 cap, and plugins."""
-import json
 import math
 import os
 import subprocess

@@ -34,7 +34,6 @@ def test_loads_and_control_and_progress_roundtrip():
 
 
 def test_foxglove_frames_roundtrip():
-    from sph_engine.solver import advance
     from services.scene import load_scene
     from services.simulate import build_run
     from services.sph_service import point_cloud

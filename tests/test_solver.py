@@ -1,5 +1,4 @@
 """Time loop: conservation, the stability guard and the dt floor, the compile-time scheme."""
-import dataclasses
 
 import numpy as np
 import pytest
