@@ -73,8 +73,14 @@ def _cmd_validate(args) -> int:
         print(_json.dumps(res, default=float) if args.json else table(res))
         print(f"record: {args.record}" + (f"; plot: {args.plot}" if args.plot else ""), file=sys.stderr)
         return 0 if res["passed"] else 1
+    if args.stress:
+        import json as _json
+        from .stress import run_all as stress_all, table as stress_table
+        rows = stress_all()
+        print(_json.dumps(rows) if args.json else stress_table(rows))
+        return 0 if all(r["outcome"] in ("stable", "stopped") for r in rows) else 1
     if not args.case:
-        raise SceneError("validate: give a CASE or --all")
+        raise SceneError("validate: give a CASE, --all or --stress")
     CASES = _cases()
     if args.case not in CASES:
         raise SceneError(f"validate: unknown case {args.case!r} (cases: {', '.join(CASES)})")
@@ -220,6 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("case", nargs="?", help="hydrostatic | dam-break-2d | buoyancy-tables | "
                                              "floating-cube-2d | floating-cube-3d | cube-drop-2d")
     val.add_argument("--all", action="store_true", help="every case at three resolutions")
+    val.add_argument("--stress", action="store_true",
+                     help="stiff and extreme cases: stable, or stopped with a diagnostic")
     val.add_argument("--budget", type=float, help="with --all: a wall-time budget [s]")
     val.add_argument("--record", default="validation.json", help="with --all: the JSON record")
     val.add_argument("--dp", type=float, nargs="+", help="resolutions [m] (default: the case's)")

@@ -168,7 +168,10 @@ def build_run(scene: Scene, link_factory=None) -> Run:
     if scene.bodies:
         p, links = _add_bodies(scene, p, link_factory)
     lo, hi = scene.domain()
-    return prepare(p, o, lo, hi, bodies=links)
+    # fluid may not go more than dp/2 into a wall or the floor (the wall surface is the tank's)
+    f_lo = [-0.5 * o.dp] * scene.dim
+    f_hi = [s + 0.5 * o.dp for s in scene.tank_size[:-1]] + [hi[-1]]
+    return prepare(p, o, lo, hi, bodies=links, fluid_box=(f_lo, f_hi))
 
 
 class Progress:

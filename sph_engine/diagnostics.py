@@ -42,14 +42,16 @@ def surface_near(pos, kind, dp, xy, radius, exclude=None):
 def monitors(run, tank_size, inside_body=None) -> dict:
     """Conservation and leakage monitors of a run: fluid mass [kg], fluid kinetic and potential
     energy [J] (potential relative to z = 0; the elastic energy of the weakly-compressible fluid
-    is not included), fluid particles leaked out of the tank interior (through a wall or the
-    floor), and fluid particles inside a body (inside_body: callable pos -> bool mask)."""
+    is not included), fluid particles leaked out of the tank interior by more than dp/2
+    (through a wall or the floor), and fluid particles inside a body (inside_body: callable
+    pos -> bool mask)."""
     p, o = run.p, run.opts
     fluid = p.kind == FLUID
     m, x, v = p.mass[fluid], p.pos[:, fluid], p.vel[:, fluid]
     g = np.asarray(o.gravity, float)
     size = np.asarray(tank_size, float)
-    out_side = np.any((x[:-1] < 0.0) | (x[:-1] > size[:-1, None]), axis=0) | (x[-1] < 0.0)
+    tol = 0.5 * o.dp  # the stability guard's tolerance: a particle is dp/2 wide
+    out_side = np.any((x[:-1] < -tol) | (x[:-1] > size[:-1, None] + tol), axis=0) | (x[-1] < -tol)
     return {
         "fluid_mass": float(m.sum()),
         "kinetic": float(0.5 * (m * (v * v).sum(0)).sum()),

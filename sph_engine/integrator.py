@@ -108,9 +108,10 @@ def corrector(pos, vel, rho, acc, drho, xsph, rho_h, kind, gravity, rho0, dt):
 
 
 @njit(parallel=True, cache=True)
-def count_bad(pos, vel, rho, kind, rho_lo, rho_hi, lo, hi):
+def count_bad(pos, vel, rho, kind, rho_lo, rho_hi, lo, hi, fluid_lo, fluid_hi):
     """Number of particles failing the stability check (non-finite, fluid density outside
-    [rho_lo, rho_hi], or outside the domain box [lo, hi])."""
+    [rho_lo, rho_hi], outside the domain box [lo, hi], or fluid outside the box
+    [fluid_lo, fluid_hi] it may occupy: the tank interior, i.e. leaked into a wall)."""
     dim, n = pos.shape
     bad = 0
     for i in prange(n):
@@ -120,6 +121,8 @@ def count_bad(pos, vel, rho, kind, rho_lo, rho_hi, lo, hi):
             ok = ok and np.isfinite(x) and np.isfinite(vel[d, i]) and lo[d] <= x <= hi[d]
         if kind[i] == FLUID:
             ok = ok and rho_lo <= rho[i] <= rho_hi
+            for d in range(dim):
+                ok = ok and fluid_lo[d] <= pos[d, i] <= fluid_hi[d]
         if not ok:
             bad += 1
     return bad

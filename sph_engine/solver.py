@@ -108,18 +108,22 @@ class Run:
     step: int = 0
     dt: float = 0.0
     dt_limit: str = ""
+    dt_cfl: float = 0.0      # the CFL step of the last step (also when dt is forced)
     dt_min: float = 0.0
     wall_s: float = 0.0      # seconds spent stepping ...
     wall_steps: int = 0      # ... over this many steps
     mass0: float = 0.0
     stats: dict = field(default_factory=dict)
     bodies: tuple = ()       # BodyLink objects (coupling.py), one per floating body
+    fluid_lo: np.ndarray = None  # the box fluid may occupy (tank interior): leaving it = a leak
+    fluid_hi: np.ndarray = None
     wrench_scratch: tuple = ()
 
 
-def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=()) -> Run:
+def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None) -> Run:
     """Set up a run on the domain box [lo, hi] (particles outside it stop the run).
-    bodies: BodyLink objects whose particles are in p (kind BODY, pids from first_pid)."""
+    bodies: BodyLink objects whose particles are in p (kind BODY, pids from first_pid).
+    fluid_box: (lo, hi) fluid particles must stay in (the tank interior); default the domain."""
     n, dim = p.n, p.dim
     if dim != opts.dim or len(opts.gravity) != dim:
         raise ValueError(f"particles are {dim}D but options say dim={opts.dim}, "
@@ -147,6 +151,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=()) -> Run:
               interact=make_interaction(opts.scheme()), b=tait_b(opts.rho0, opts.c0, opts.gamma),
               dt_min=opts.dt_min if opts.dt_min is not None else 1e-3 * dt_ac,
               mass0=float(p.mass.sum()), bodies=tuple(bodies),
+              fluid_lo=np.asarray(fluid_box[0] if fluid_box else lo, float),
+              fluid_hi=np.asarray(fluid_box[1] if fluid_box else hi, float),
               wrench_scratch=tuple(np.zeros((3 if dim == 2 else 6, b.geometry.n)) for b in bodies))
     place_bodies(run)
     check(run)
@@ -222,11 +228,12 @@ def step(run: Run) -> float:
     p, w = run.p, run.work
     c_max = forces(run, p.pos, p.vel, p.rho)
     a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)
+    dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu,
+                                 o.nu if o.viscosity == "laminar" else 0.0)
+    run.dt_cfl = dt
     if o.dt_fixed is not None:
         dt, run.dt_limit = o.dt_fixed, "fixed"
     else:
-        dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu,
-                                     o.nu if o.viscosity == "laminar" else 0.0)
         if not dt >= run.dt_min:
             raise StabilityError(
                 f"step {run.step}, t = {run.t:.6g} s: time step {dt:.3e} s fell below the "
@@ -253,16 +260,22 @@ def check(run: Run) -> None:
     """Stability guard: stop with a diagnostic naming step, particle and likely cause."""
     o, p = run.opts, run.p
     lo_r, hi_r = o.rho_bounds[0] * o.rho0, o.rho_bounds[1] * o.rho0
-    if count_bad(p.pos, p.vel, p.rho, p.kind, lo_r, hi_r, run.lo, run.hi) == 0:
+    if count_bad(p.pos, p.vel, p.rho, p.kind, lo_r, hi_r, run.lo, run.hi, run.fluid_lo,
+                 run.fluid_hi) == 0:
         return
     finite = np.isfinite(p.rho) & np.all(np.isfinite(p.pos), 0) & np.all(np.isfinite(p.vel), 0)
     where = f"step {run.step}, t = {run.t:.6g} s (dt = {run.dt:.3e} s, set by {run.dt_limit})"
+    forced = ""
+    if run.dt_limit == "fixed" and run.dt > run.dt_cfl > 0:
+        forced = (f" First suspect: the forced time step sph.dt_fixed = {run.dt:.3e} s is "
+                  f"{run.dt / run.dt_cfl:.1f}x the CFL limit {run.dt_cfl:.3e} s; remove it or "
+                  f"set it below that.")
     if not finite.all():
         i = int(np.flatnonzero(~finite)[0])
         raise StabilityError(
             f"{where}: particle {p.pid[i]} ({_kind(p.kind[i])}) is NaN/inf. Likely cause: the "
             f"time step is too large for the forces (lower cfl, or do not force dt) or c0 is "
-            f"too low for the flow speeds.")
+            f"too low for the flow speeds.{forced}")
     fluid = p.kind == FLUID
     rel = np.where(fluid, p.rho / o.rho0, 1.0)
     outside = np.any((p.pos < run.lo[:, None]) | (p.pos > run.hi[:, None]), axis=0)
@@ -272,12 +285,21 @@ def check(run: Run) -> None:
             f"{where}: {int(outside.sum())} particle(s) left the domain, first {p.pid[i]} at "
             f"{np.array2string(p.pos[:, i], precision=4)} m, speed "
             f"{np.linalg.norm(p.vel[:, i]):.3g} m/s. Likely cause: leakage through a wall "
-            f"(use more wall layers or a smaller dp) or a splash above the domain top.")
+            f"(use more wall layers or a smaller dp) or a splash above the domain top.{forced}")
+    fluid_out = fluid & np.any((p.pos < run.fluid_lo[:, None]) | (p.pos > run.fluid_hi[:, None]), axis=0)
+    if fluid_out.any():
+        i = int(np.flatnonzero(fluid_out)[0])
+        raise StabilityError(
+            f"{where}: {int(fluid_out.sum())} fluid particle(s) leaked into a wall, first {p.pid[i]} "
+            f"at {np.array2string(p.pos[:, i], precision=4)} m, speed "
+            f"{np.linalg.norm(p.vel[:, i]):.3g} m/s. Likely cause: fluid pressed through the "
+            f"dynamic boundary (a heavy or fast body near a wall); use more wall layers "
+            f"(boundary.lattice = \"support\"), a smaller dp or a larger c0.{forced}")
     i = int(np.argmax(np.abs(np.log(rel))))
     raise StabilityError(
         f"{where}: fluid particle {p.pid[i]} has density {p.rho[i]:.1f} kg/m^3 = "
         f"{rel[i]:.3f} rho0, outside [{o.rho_bounds[0]}, {o.rho_bounds[1]}] rho0. Likely cause: "
-        f"{'compression beyond weak compressibility (c0 too low for the impact speed)' if rel[i] > 1 else 'tension/cavitation (a particle pulled away from a wall or free surface; try density diffusion)'}.")
+        f"{'compression beyond weak compressibility (c0 too low for the impact speed)' if rel[i] > 1 else 'tension/cavitation (a particle pulled away from a wall or free surface; try density diffusion)'}.{forced}")
 
 
 def _kind(k) -> str:

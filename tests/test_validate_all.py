@@ -36,7 +36,7 @@ def test_monitors_count_leaks_and_fluid_inside_bodies():
     m0 = monitors(run, scene.tank_size, inside_bodies(scene, run))
     assert m0["leaked"] == 0 and m0["inside_body"] == 0 and m0["fluid_mass"] > 0
     fluid = np.flatnonzero(run.p.kind == 0)
-    run.p.pos[0, fluid[0]] = -0.05             # through the left wall
+    run.p.pos[0, fluid[0]] = -0.08             # through the left wall, beyond dp/2
     run.p.pos[:, fluid[1]] = [2.0, 2.25]        # inside the cube
     m1 = monitors(run, scene.tank_size, inside_bodies(scene, run))
     assert m1["leaked"] == 1 and m1["inside_body"] == 1
