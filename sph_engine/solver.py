@@ -278,23 +278,21 @@ def check(run: Run) -> None:
             f"too low for the flow speeds.{forced}")
     fluid = p.kind == FLUID
     rel = np.where(fluid, p.rho / o.rho0, 1.0)
-    outside = np.any((p.pos < run.lo[:, None]) | (p.pos > run.hi[:, None]), axis=0)
-    if outside.any():
-        i = int(np.flatnonzero(outside)[0])
-        raise StabilityError(
-            f"{where}: {int(outside.sum())} particle(s) left the domain, first {p.pid[i]} at "
-            f"{np.array2string(p.pos[:, i], precision=4)} m, speed "
-            f"{np.linalg.norm(p.vel[:, i]):.3g} m/s. Likely cause: leakage through a wall "
-            f"(use more wall layers or a smaller dp) or a splash above the domain top.{forced}")
-    fluid_out = fluid & np.any((p.pos < run.fluid_lo[:, None]) | (p.pos > run.fluid_hi[:, None]), axis=0)
-    if fluid_out.any():
-        i = int(np.flatnonzero(fluid_out)[0])
-        raise StabilityError(
-            f"{where}: {int(fluid_out.sum())} fluid particle(s) leaked into a wall, first {p.pid[i]} "
-            f"at {np.array2string(p.pos[:, i], precision=4)} m, speed "
-            f"{np.linalg.norm(p.vel[:, i]):.3g} m/s. Likely cause: fluid pressed through the "
-            f"dynamic boundary (a heavy or fast body near a wall); use more wall layers "
-            f"(boundary.lattice = \"support\"), a smaller dp or a larger c0.{forced}")
+    boxes = (
+        (np.ones(p.n, bool), run.lo, run.hi, "particle(s) left the domain",
+         "leakage through a wall (use more wall layers or a smaller dp) or a splash above the "
+         "domain top"),
+        (fluid, run.fluid_lo, run.fluid_hi, "fluid particle(s) leaked into a wall",
+         "fluid pressed through the dynamic boundary (a heavy or fast body near a wall); use "
+         "more wall layers (boundary.lattice = \"support\"), a smaller dp or a larger c0"))
+    for which, lo, hi, what, cause in boxes:
+        out = which & np.any((p.pos < lo[:, None]) | (p.pos > hi[:, None]), axis=0)
+        if out.any():
+            i = int(np.flatnonzero(out)[0])
+            raise StabilityError(
+                f"{where}: {int(out.sum())} {what}, first {p.pid[i]} at "
+                f"{np.array2string(p.pos[:, i], precision=4)} m, speed "
+                f"{np.linalg.norm(p.vel[:, i]):.3g} m/s. Likely cause: {cause}.{forced}")
     i = int(np.argmax(np.abs(np.log(rel))))
     raise StabilityError(
         f"{where}: fluid particle {p.pid[i]} has density {p.rho[i]:.1f} kg/m^3 = "
