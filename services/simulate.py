@@ -151,6 +151,8 @@ def _add_bodies(scene: Scene, p: Particles, link_factory=None):
             rotor = rotor_of(scene, body) if not links else None
             probe = rotor_probe(scene) if rotor is not None else None
             links.append(InProcessBody(geom, body, state, o.gravity, scene.dim, rotor, probe))
+        if cfg.shape == "box":  # lets the guard catch fluid tunnelling into it
+            links[-1].box_half = tuple(0.5 * v for v in cfg.size)
     parts[0] = Particles(*(a[..., keep] for a in p))
     merged = Particles(*(np.ascontiguousarray(np.concatenate(arrs, axis=-1))
                          for arrs in zip(*parts)))
@@ -205,13 +207,15 @@ class Progress:
 
 
 def inside_bodies(scene: Scene, run: Run):
-    """pos (dim, M) -> mask of points inside any body (boxes exactly, meshes by closest point),
-    at the bodies' current poses; None without bodies."""
+    """pos (dim, M) -> mask of points more than dp/2 inside any body (past the centres of its
+    outer particle layer; boxes exactly, meshes by closest point), at the bodies' current
+    poses; None without bodies."""
     if not run.bodies:
         return None
     from sph_engine.mesh_particles import inside_mesh
 
     meshes = [body_mesh(cfg) if cfg.shape == "stl" else None for cfg in scene.bodies]
+    dp = scene.sph.dp
 
     def test(pos):
         mask = np.zeros(pos.shape[1], bool)
@@ -222,9 +226,9 @@ def inside_bodies(scene: Scene, run: Run):
                 lo, hi = mesh.bounds
                 near = np.all((local >= lo[:, None]) & (local <= hi[:, None]), axis=0)
                 if near.any():
-                    mask[np.flatnonzero(near)] |= inside_mesh(mesh, local[:, near].T)
+                    mask[np.flatnonzero(near)] |= inside_mesh(mesh, local[:, near].T, 0.5 * dp)
             else:
-                mask |= np.all(np.abs(local) < 0.5 * np.asarray(cfg.size)[:, None], axis=0)
+                mask |= np.all(np.abs(local) < (0.5 * np.asarray(cfg.size) - 0.5 * dp)[:, None], axis=0)
         return mask
     return test
 

@@ -1,6 +1,7 @@
 """`ditch validate --stress`: stiff and extreme cases. Each either runs stably (no NaN, density
-in bounds, fluid energy not growing beyond what the body puts in, no leaks, no fluid inside the
-body, the body above the floor) or stops early with a diagnostic naming the cause and the fix.
+in bounds, total fluid + body energy not growing by more than 1 % unless a rotor does work, no
+leaks, no fluid past a body's outer layer, the body above the floor) or stops early with a
+diagnostic naming the cause and the fix.
 All are variations of cube-drop-2d (0.5 m square body over 1.5 m of water), run in-process."""
 import math
 import time
@@ -39,6 +40,20 @@ CASES = {
 }
 
 
+def total_energy(run, fluid_monitors) -> float:
+    """Fluid kinetic + potential plus the bodies' kinetic + potential energy [J] (the elastic
+    energy of the compressed fluid is left out)."""
+    import rigid_body
+    e = fluid_monitors["kinetic"] + fluid_monitors["potential"]
+    for b in run.bodies:
+        g = np.linalg.norm(b.g3)
+        e += rigid_body.kinetic_energy(b.state, b.body) + b.body.props.mass * g * b.state.x[2]
+    return float(e)
+
+
+ENERGY_TOL = 0.01  # relative growth allowed: the time integrator's error, not a source
+
+
 def run_case(name):
     over, end, _ = CASES[name]
     t0 = time.perf_counter()
@@ -53,6 +68,7 @@ def run_case(name):
         return row | {"outcome": "refused", "detail": f"{type(e).__name__}: {e}", "wall_s": 0.0}
     inside = inside_bodies(scene, run)
     m0 = monitors(run, scene.tank_size, inside)
+    e0 = total_energy(run, m0)
     rho_max = [0.0]
 
     def watch(r):
@@ -74,10 +90,15 @@ def run_case(name):
         problems.append(f"{m1['inside_body']} fluid particles inside the body")
     if run.bodies and body_min < -0.5 * scene.sph.dp:
         problems.append(f"body particles below the floor (z = {body_min:.3f} m)")
+    e1 = total_energy(run, m1)
+    growth = (e1 - e0) / max(abs(e0), 1e-30)
+    if scene.rotor is None and growth > ENERGY_TOL:  # a rotor does work: energy may grow
+        problems.append(f"total energy grew by {100 * growth:.2f} %")
     return row | {"outcome": "stable" if not problems else "unstable", "detail": "; ".join(problems),
                   "steps": run.step, "wall_s": round(time.perf_counter() - t0, 2),
                   "max_rho_over_rho0": round(rho_max[0], 4),
                   "fluid_energy_change_J": round((m1["kinetic"] + m1["potential"]) - (m0["kinetic"] + m0["potential"]), 2),
+                  "total_energy_change_pct": round(100 * growth, 3),
                   "body_z": round(float(b.x[2]), 4) if b is not None else None,
                   "body_vz": round(float(b.v[2]), 4) if b is not None else None,
                   "body_min_z": round(body_min, 4)}
@@ -91,7 +112,7 @@ def table(rows) -> str:
     lines = [f"{'case':<22} {'outcome':<9} {'steps':>6} {'wall s':>7}  figures / diagnostic"]
     for r in rows:
         if r["outcome"] in ("stable", "unstable"):
-            fig = (f"max rho {r['max_rho_over_rho0']} rho0, fluid dE {r['fluid_energy_change_J']} J, "
+            fig = (f"max rho {r['max_rho_over_rho0']} rho0, total dE {r['total_energy_change_pct']} %, "
                    f"body z {r['body_z']} m vz {r['body_vz']} m/s, lowest body particle {r['body_min_z']} m")
             if r["detail"]:
                 fig += f"; {r['detail']}"

@@ -114,9 +114,9 @@ def mesh_particles(mesh, dp, layers=1, fill="exact", origin=(0.0, 0.0, 0.0)):
     return np.ascontiguousarray(body.T), np.ascontiguousarray(normals.T), report
 
 
-def inside_mesh(mesh, pts):
-    """Boolean mask of points (M, 3) strictly inside the mesh."""
+def inside_mesh(mesh, pts, depth: float = 0.0):
+    """Boolean mask of points (M, 3) inside the mesh by more than `depth` [m]."""
     pts = np.asarray(pts, float).reshape(-1, 3)
     if len(pts) == 0:
         return np.zeros(0, bool)
-    return _signed_distance(mesh, pts)[0] < 0
+    return _signed_distance(mesh, pts)[0] < -depth

@@ -262,6 +262,7 @@ def check(run: Run) -> None:
     lo_r, hi_r = o.rho_bounds[0] * o.rho0, o.rho_bounds[1] * o.rho0
     if count_bad(p.pos, p.vel, p.rho, p.kind, lo_r, hi_r, run.lo, run.hi, run.fluid_lo,
                  run.fluid_hi) == 0:
+        check_tunnelling(run)
         return
     finite = np.isfinite(p.rho) & np.all(np.isfinite(p.pos), 0) & np.all(np.isfinite(p.vel), 0)
     where = f"step {run.step}, t = {run.t:.6g} s (dt = {run.dt:.3e} s, set by {run.dt_limit})"
@@ -298,6 +299,32 @@ def check(run: Run) -> None:
         f"{where}: fluid particle {p.pid[i]} has density {p.rho[i]:.1f} kg/m^3 = "
         f"{rel[i]:.3f} rho0, outside [{o.rho_bounds[0]}, {o.rho_bounds[1]}] rho0. Likely cause: "
         f"{'compression beyond weak compressibility (c0 too low for the impact speed)' if rel[i] > 1 else 'tension/cavitation (a particle pulled away from a wall or free surface; try density diffusion)'}.{forced}")
+
+
+def check_tunnelling(run: Run) -> None:
+    """Stop when fluid has got deeper than dp/2 into a body: past the centres of its outer
+    particle layer, so through the boundary. Only links that say they are boxes (`box_half`) are checked: for a
+    box the test is exact and costs one pass over the fluid."""
+    p = run.p
+    fluid = None
+    for b in run.bodies:
+        half = getattr(b, "box_half", None)
+        if half is None:
+            continue
+        if fluid is None:
+            fluid = p.kind == FLUID
+        x, rot, _, _ = b.pose()
+        local = rot.T @ (p.pos[:, fluid] - np.asarray(x)[:, None])
+        deep = np.all(np.abs(local) < (np.asarray(half) - 0.5 * run.opts.dp)[:, None], axis=0)
+        if deep.any():
+            k = int(np.flatnonzero(deep)[0])
+            pid = p.pid[np.flatnonzero(fluid)[k]]
+            raise StabilityError(
+                f"step {run.step}, t = {run.t:.6g} s: {int(deep.sum())} fluid particle(s) tunnelled "
+                f"into a body, first {pid} at {np.array2string(local[:, k], precision=4)} m in body "
+                f"axes. Likely cause: too few body particle layers for the pressure or speed "
+                f"(boundary.body_lattice = \"support\"), a body started overlapping the fluid, "
+                f"or dp too coarse; the repulsive boundary (boundary.body) also helps.")
 
 
 def _kind(k) -> str:

@@ -27,13 +27,19 @@ def test_fast_stress_case(name):
         assert row["outcome"] == "stable" and row["body_vz"] == pytest.approx(-9.81 * 0.1, rel=0.02)
 
 
-KNOWN = {"body-inside-fluid": "known: a body released inside the fluid ends with 2 fluid "
-                              "particles inside it (DBC tunnelling); the monitors report it, the "
-                              "guard does not stop it. Strict: a fix shows as XPASS"}
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=KNOWN[n]))
-                                  if n in KNOWN else n for n in SLOW])
+@pytest.mark.parametrize("name", SLOW)
 def test_slow_stress_case(name):
     check(run_case(name))
+
+
+def test_fluid_tunnelling_into_a_box_body_is_stopped():
+    """Push a fluid particle past the outer layer of the cube: the guard names it."""
+    from services.scene import load_scene
+    from services.simulate import build_run
+    from sph_engine.solver import StabilityError, check
+    run = build_run(load_scene("cube-drop-2d", {"sph.dp": 0.1}))
+    fluid = [i for i in range(run.p.n) if run.p.kind[i] == 0]
+    run.p.pos[:, fluid[0]] = [2.0, 2.25]  # the cube's centre
+    with pytest.raises(StabilityError, match="tunnelled into a body.*Likely cause"):
+        check(run)
