@@ -40,7 +40,8 @@ def republish(path, rate=1.0, start=0.0, loop=False, topics=None, connect="", ru
         conf = transport.config(listen=[transport.endpoint(port)], mode="router")
         print(f"replay: publishing as run {run_id} on {transport.endpoint(port)}", file=stream)
     published, loops = 0, 0
-    with zenoh_session(conf) as session:
+    import zenoh
+    with zenoh.open(conf) as session:
         pubs = {}
         while True:
             t0_wall = time.perf_counter()
@@ -61,18 +62,6 @@ def republish(path, rate=1.0, start=0.0, loop=False, topics=None, connect="", ru
                 break
         time.sleep(0.2)  # let the last messages leave before the session closes
     return {"run_id": run_id, "published": published, "loops": loops}
-
-
-class zenoh_session:
-    def __init__(self, conf):
-        import zenoh
-        self.s = zenoh.open(conf)
-
-    def __enter__(self):
-        return self.s
-
-    def __exit__(self, *exc):
-        self.s.close()
 
 
 def replay_rotor(path, model: str, params: dict, out, hub=None) -> dict:
