@@ -20,9 +20,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="best of N runs of each (noise)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    from services.launcher import launch
+    from services.cosim.launcher import launch
     from services.scene import load_scene
-    from services.simulate import build_run
+    from services.assemble.run import build_run
     from sph_engine.solver import advance
 
     rows = []

@@ -34,7 +34,7 @@ def main(argv=None) -> int:
         os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="ditch-numba-")
     import numba
     from services.scene import load_scene
-    from services.simulate import build_run
+    from services.assemble.run import build_run
     from sph_engine.solver import advance
 
     rows = []

@@ -31,7 +31,7 @@ def _scaled(scale):
 
 
 def _row(label, dp, overrides, quiet):
-    from services.validate import dam_break_2d
+    from services.validation.fluid import dam_break_2d
     (r,) = dam_break_2d([dp], quiet=quiet, overrides=overrides)["runs"]
     return {"case": label, "across": r["particles_across"], "particles": r["particles"],
             "steps": r["steps"], "wall_s": r["wall_s"], "compile_s": r["compile_s"],

@@ -1,6 +1,6 @@
 """Write the generic fuselage STL shipped with the heli-drop scenes.
 
-    python scripts/make_fuselage.py                       # services/meshes/generic_fuselage.stl
+    python scripts/make_fuselage.py                       # services/scene/meshes/generic_fuselage.stl
     python scripts/make_fuselage.py --scale 10 --out full.stl   # full scale (13 m)
 
 The mesh is in metres, x aft from the nose, z up. Mass properties used by the scenes (model
@@ -17,7 +17,7 @@ from sph_engine.fuselage import generic_fuselage
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scale", type=float, default=1.0, help="length factor on the 1:10 model")
-    ap.add_argument("--out", default=str(Path(__file__).parents[1] / "services" / "meshes" / "generic_fuselage.stl"))
+    ap.add_argument("--out", default=str(Path(__file__).parents[1] / "services" / "scene" / "meshes" / "generic_fuselage.stl"))
     args = ap.parse_args()
     mesh = generic_fuselage(scale=args.scale)
     mesh.export(args.out)

@@ -52,16 +52,15 @@ def _cmd_run(args) -> int:
     print(f"scene {scene.name}: {scene.dim}D, dp = {scene.sph.dp:g} m, "
           f"~{scene.particle_estimate():,} particles, to t = {scene.time.end:g} s")
     if args.in_process:
-        from .simulate import run_scene, summary
+        from .assemble.inprocess import monitor_line, run_scene, summary
         print("components: sph (in-process fluid solver" + (", in-process bodies)" if scene.bodies else ")"))
-        from .simulate import monitor_line
         run = run_scene(scene)
         print(summary(run))
         print(monitor_line(*run.stats["monitors"]))
         for b in run.bodies:
             print(f"body        x = {b.state.x.round(4).tolist()} m, v = {b.state.v.round(4).tolist()} m/s")
         return 0
-    from .launcher import components_of, launch
+    from .cosim.launcher import components_of, launch
     print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
     res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline, router=args.router or "")
     if not res.ok:
@@ -81,44 +80,40 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from .validate import _cases, format_table
+    from .validation.common import format_table
+    from .validation.registry import cases, run_case
     if args.set and (args.all or args.stress):
         raise SceneError("validate: --set applies to one CASE, not to --all or --stress")
     if args.all:
-        import json as _json
-        from .validate_all import plot, run_all, table, write_record
+        from .validation.sweep import plot, run_all, table, write_record
         res = run_all(budget_s=args.budget, quiet=True, stream=sys.stderr)
         write_record(res, args.record)
         if args.plot:
             plot(res, args.plot)
-        print(_json.dumps(res, default=float) if args.json else table(res))
+        print(json.dumps(res, default=float) if args.json else table(res))
         print(f"record: {args.record}" + (f"; plot: {args.plot}" if args.plot else ""), file=sys.stderr)
         return 0 if res["passed"] else 1
     if args.stress:
-        import json as _json
-        from .stress import run_all as stress_all, table as stress_table
+        from .validation.stress import run_all as stress_all, table as stress_table
         rows = stress_all()
-        print(_json.dumps(rows) if args.json else stress_table(rows))
+        print(json.dumps(rows) if args.json else stress_table(rows))
         return 0 if all(r["outcome"] in ("stable", "stopped") for r in rows) else 1
     if not args.case:
         raise SceneError("validate: give a CASE, --all or --stress")
-    CASES = _cases()
-    if args.case not in CASES:
-        raise SceneError(f"validate: unknown case {args.case!r} (cases: {', '.join(CASES)})")
+    reg = cases()
+    if args.case not in reg:
+        raise SceneError(f"validate: unknown case {args.case!r} (cases: {', '.join(reg)})")
+    c = reg[args.case]
     for dp in args.dp or []:
         if not dp > 0:
             raise SceneError(f"validate: --dp must be positive, got {dp}")
-    extra = {"plot": args.plot} if args.plot else {}
     overrides = parse_assignments(args.set, "--set", dotted=True)
-    if overrides:
-        if args.case == "buoyancy-tables":
-            raise SceneError("validate: buoyancy-tables counts lattices; it takes no --set")
-        extra["overrides"] = overrides
-    if args.plot and args.case != "cube-drop-2d":
-        raise SceneError(f"validate: --plot is available for cube-drop-2d, not {args.case}")
-    result = CASES[args.case](args.dp, quiet=args.json, **extra)
-    if overrides:
-        result["overrides"] = overrides
+    if overrides and not c.takes_set:
+        raise SceneError(f"validate: {c.name} runs no scene ({c.summary}); it takes no --set")
+    if args.plot and not c.plots:
+        with_plot = ", ".join(n for n, k in reg.items() if k.plots)
+        raise SceneError(f"validate: --plot is available for {with_plot} (and --all), not {c.name}")
+    result = run_case(c.name, args.dp, quiet=args.json, overrides=overrides or None, plot=args.plot)
     print(json.dumps(result) if args.json else format_table(result))
     return 0 if result["passed"] else 1
 
@@ -133,8 +128,8 @@ def _cmd_rotor_list(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from .logs import LogError
-    from .replay import replay_rotor, republish
+    from .logs.read import LogError
+    from .logs.replay import replay_rotor, republish
     try:
         if args.rotor:
             if not args.out:
@@ -154,8 +149,8 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_info(args) -> int:
-    from .analysis import info
-    from .logs import LogError
+    from .logs.info import info
+    from .logs.read import LogError
     try:
         print(info(args.log))
     except LogError as e:
@@ -164,8 +159,8 @@ def _cmd_info(args) -> int:
 
 
 def _cmd_plot(args) -> int:
-    from .analysis import plot
-    from .logs import LogError
+    from .logs.plot import plot
+    from .logs.read import LogError
     try:
         files = plot(args.log, args.out)
     except (LogError, ValueError) as e:
@@ -175,8 +170,8 @@ def _cmd_plot(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .analysis import export_csv, export_vtk
-    from .logs import LogError
+    from .logs.export import export_csv, export_vtk
+    from .logs.read import LogError
     if not (args.csv or args.vtk):
         raise SceneError("export: give --csv DIR and/or --vtk DIR")
     try:
@@ -239,9 +234,13 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--csv", help="folder for CSV files")
     ex.add_argument("--vtk", help="folder for VTK files")
     ex.set_defaults(func=_cmd_export)
-    val = sub.add_parser("validate", help="run a validation case against its reference")
-    val.add_argument("case", nargs="?", help="hydrostatic | dam-break-2d | buoyancy-tables | "
-                                             "floating-cube-2d | floating-cube-3d | cube-drop-2d")
+    from .validation.registry import cases
+    reg = cases()
+    val = sub.add_parser(
+        "validate", help="run a validation case against its reference",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="cases:\n" + "\n".join(f"  {n:<18} {c.summary}" for n, c in reg.items()))
+    val.add_argument("case", nargs="?", help=" | ".join(reg))
     val.add_argument("--all", action="store_true", help="every case at three resolutions")
     val.add_argument("--stress", action="store_true",
                      help="stiff and extreme cases: stable, or stopped with a diagnostic")
@@ -249,7 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--record", default="validation.json", help="with --all: the JSON record")
     val.add_argument("--dp", type=float, nargs="+", help="resolutions [m] (default: the case's)")
     val.add_argument("--json", action="store_true", help="print one JSON object")
-    val.add_argument("--plot", help="write the figure to this PNG (cube-drop-2d, or --all)")
+    val.add_argument("--plot", help="write the figure to this PNG (" + ", ".join(
+        n for n, c in reg.items() if c.plots) + ", or --all: error against wall time)")
     val.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
                      help="run the case with this scene key changed, e.g. --set "
                           "boundary.method=mdbc (repeatable)")

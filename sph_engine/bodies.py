@@ -19,7 +19,6 @@ from numba import njit
 
 from .particles import FILLS, _grid_points, cells_per_axis
 
-BODY = 2  # particle kind, beside FLUID and WALL
 
 
 class BodyParticles(NamedTuple):

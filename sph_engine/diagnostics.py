@@ -1,7 +1,7 @@
 """Measurements on a particle state: free-surface level, fluid mass."""
 import numpy as np
 
-from .interaction import FLUID
+from .kinds import FLUID
 
 
 def free_surface_level(pos, kind, dp, exclude_lo=None, exclude_hi=None) -> float:

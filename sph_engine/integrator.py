@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eos import tait_pressure
-from .interaction import FLUID
+from .kinds import FLUID
 
 
 @njit(parallel=True, cache=True)

@@ -22,18 +22,12 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import kernel_wf
+from .kinds import BODY, FLUID, WALL
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient, repulsive_epsilon,
                     repulsive_force, xsph_coefficient)
 
-FLUID, WALL, BODY = 0, 1, 2
 
-# continuity forms, density diffusion, viscosity, neighbour search: names -> ids
-CONTINUITY = {"mass": 0, "volume": 1}  # paper eq. 17, eq. 19
-DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
-VISCOSITY = {"artificial": 0, "laminar": 1}
-NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
-BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
 
 # indices into the float parameter vector prm
 P_H, P_INV_H, P_ALPHA_K, P_SUPPORT2, P_ETA2, P_C0, P_RHO0, P_VISC, P_DELTA_H_C0, P_XSPH, \

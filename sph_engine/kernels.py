@@ -11,13 +11,10 @@ import math
 
 from numba import njit
 
-GAUSSIAN, QUADRATIC, CUBIC, WENDLAND = 0, 1, 2, 3
-KERNELS = {"gaussian": GAUSSIAN, "quadratic": QUADRATIC, "cubic": CUBIC, "wendland": WENDLAND}
+from .options import CUBIC, GAUSSIAN, KERNELS, QUADRATIC, WENDLAND, support_factor
 
-
-def support_factor(kernel: int) -> float:
-    """Support radius over h. The Gaussian is truncated at 3h (its tail beyond carries < 5e-4)."""
-    return 3.0 if kernel == GAUSSIAN else 2.0
+__all__ = ["CUBIC", "GAUSSIAN", "KERNELS", "QUADRATIC", "WENDLAND", "kernel_wf", "normalisation",
+           "support_factor"]
 
 
 def normalisation(kernel: int, dim: int, h: float) -> float:

@@ -24,7 +24,8 @@ import functools
 import numpy as np
 from numba import njit, prange
 
-from .interaction import FLUID, P_ALPHA_K, P_INV_H, P_RHO0, P_SUPPORT2, WALL
+from .interaction import P_ALPHA_K, P_INV_H, P_RHO0, P_SUPPORT2
+from .kinds import FLUID, WALL
 from .kernels import kernel_wf
 
 DET_MIN = 1e-3  # below this the corrected system is not trusted (English et al. 2022)

@@ -17,8 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .eos import hydrostatic_density, tait_b
-from .interaction import FLUID, WALL
+from .kinds import FLUID, WALL
 
 FILLS = ("exact", "paper")
 
@@ -111,6 +110,7 @@ def make_particles(tank_size, blocks, dp, layers, rho0, c0, gamma, g, fill="exac
     where it is dry), so the initial state is close to equilibrium (reference README section 2).
     g: magnitude of gravity [m/s^2], acting along -vertical.
     """
+    from .eos import hydrostatic_density, tait_b  # numba: only when particles are made
     b = tait_b(rho0, c0, gamma)
     walls = tank_walls(tank_size, dp, layers, fill)
     dim = walls.shape[0]

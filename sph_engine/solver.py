@@ -17,60 +17,23 @@ from .eos import tait_b
 from .integrator import corrector, count_bad, predictor, pressure_pass, step_limits, time_step
 from .bodies import body_wrench, place_body
 from .diagnostics import surface_near
-from .interaction import (BODY_BC, CONTINUITY, DIFFUSION, FLUID, NEIGHBOURS, VISCOSITY, Scheme,
-                          make_interaction, make_prm)
+from .interaction import Scheme, make_interaction, make_prm
+from .kinds import FLUID, kind_name
 from .neighbours import (Grid, cell_index, counting_sort, gather, gather_rows, make_grid,
                          mark_fluid_cells)
 from .mdbc import make_boundary_density
+from .options import (BODY_BC, CONTINUITY, DIFFUSION, NEIGHBOURS, VISCOSITY,
+                      SPHOptions)
 from .particles import Particles
 
 
-@dataclass(frozen=True)
-class SPHOptions:
-    """Numerical options of the fluid solver (SI units). Kernels receive numbers, never this."""
-    dim: int
-    dp: float                       # particle spacing [m]
-    c0: float                       # reference speed of sound [m/s]
-    kernel: str = "wendland"
-    h_factor: float = 1.3           # h = h_factor * dp
-    rho0: float = 1000.0            # [kg/m^3]
-    gamma: float = 7.0              # Tait exponent, paper eq. 36
-    continuity: str = "mass"        # "mass" (eq. 17) or "volume" (eq. 19)
-    density_diffusion: str = "fourtakas"  # "none", "molteni", "fourtakas"
-    delta: float = 0.1              # delta-SPH coefficient
-    viscosity: str = "artificial"   # "artificial" (eq. 30) or "laminar" (eqs. 31-32)
-    alpha: float = 0.01             # Monaghan artificial viscosity coefficient
-    nu: float = 1.0e-6              # kinematic viscosity for "laminar" [m^2/s]
-    xsph: float = 0.0               # XSPH epsilon, eq. 38; 0 = off
-    neighbours: str = "cell-list"   # "cell-list" or "all-pairs" (reference)
-    reach: int = 2                  # cell-list cells per kernel support: cells of side
-                                    # support / 2 cut the pairs tested by ~1/3 (2D) to 2/5 (3D)
-    cfl: float = 0.2
-    dt_min: Optional[float] = None  # floor [s]; default 1e-3 of the initial acoustic step
-    dt_fixed: Optional[float] = None  # force a constant dt [s] (stress tests)
-    gravity: tuple = (0.0, -9.81)   # [m/s^2], dim entries
-    rho_bounds: tuple = (0.5, 2.0)  # stability guard, in units of rho0
-    body_boundary: str = "none"     # "none" (no bodies), "dbc" or "repulsive"
-    boundary_method: str = "dbc"    # boundary densities: "dbc" (continuity) or "mdbc" (ghosts)
-    still_water_level: float = 0.0  # [m] vertical coordinate, for the repulsive boundary
-    water_depth: float = 1.0        # [m]
-
-    @property
-    def h(self) -> float:
-        return self.h_factor * self.dp
-
-    @property
-    def kernel_id(self) -> int:
-        return kernels.KERNELS[self.kernel]
-
-    def scheme(self) -> Scheme:
-        return Scheme(dim=self.dim, kernel=self.kernel_id,
-                      continuity=CONTINUITY[self.continuity],
-                      diffusion=DIFFUSION[self.density_diffusion],
-                      viscosity=VISCOSITY[self.viscosity], xsph=self.xsph > 0.0,
-                      neighbours=NEIGHBOURS[self.neighbours],
-                      body_bc=BODY_BC[self.body_boundary], reach=self.reach,
-                      mdbc=self.boundary_method == "mdbc")
+def scheme_of(opts: SPHOptions) -> Scheme:
+    """The compile-time choices of the interaction loop for these options."""
+    return Scheme(dim=opts.dim, kernel=opts.kernel_id, continuity=CONTINUITY[opts.continuity],
+                  diffusion=DIFFUSION[opts.density_diffusion],
+                  viscosity=VISCOSITY[opts.viscosity], xsph=opts.xsph > 0.0,
+                  neighbours=NEIGHBOURS[opts.neighbours], body_bc=BODY_BC[opts.body_boundary],
+                  reach=opts.reach, mdbc=opts.boundary_method == "mdbc")
 
 
 class StabilityError(RuntimeError):
@@ -121,7 +84,7 @@ class Run:
     wall_steps: int = 0      # ... over this many steps
     mass0: float = 0.0
     stats: dict = field(default_factory=dict)
-    bodies: tuple = ()       # BodyLink objects (coupling.py), one per floating body
+    bodies: tuple = ()       # BodyLink objects (see prepare), one per floating body
     fluid_lo: np.ndarray = None  # the box fluid may occupy (tank interior): leaving it = a leak
     fluid_hi: np.ndarray = None
     wrench_scratch: tuple = ()
@@ -132,7 +95,17 @@ class Run:
 def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
             boundary_geometry=None) -> Run:
     """Set up a run on the domain box [lo, hi] (particles outside it stop the run).
-    bodies: BodyLink objects whose particles are in p (kind BODY, pids from first_pid).
+    bodies: BodyLink objects whose particles are in p (kind BODY, pids from first_pid). The
+    engine talks to each body only through this duck-typed interface (services/assemble/link.py
+    implements it in-process, services/cosim/sph.py over Zenoh):
+        link.geometry                 BodyParticles (body-frame offsets, normals, first pid)
+        link.pose() -> (x, R, v, w)   CG position, rotation, CG velocity, angular velocity in
+                                      the SPH dimension (2D: w has one entry)
+        link.advance(wrench, dt, t)   fluid wrench of step k (about the CG, world) -> pose k+1
+        link.surface_probe()          optional: (xy, radius, exclude box) of a free-surface probe
+        link.observe_surface(k, t, z) optional: receives that level each step
+        link.deep_inside(local)       optional: mask of body-axes points (dim, M) deeper than
+                                      dp/2 inside the body (the tunnelling guard)
     fluid_box: (lo, hi) fluid particles must stay in (the tank interior); default the domain.
     boundary_geometry: with mDBC, (normals (dim, npid), depth (npid,)) indexed by pid: wall
     normals and every boundary particle's depth below the surface (body normals come from the
@@ -165,7 +138,7 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
     dt_ac = opts.cfl * opts.h / opts.c0
     run = Run(p=p, opts=opts, grid=grid, lo=np.asarray(lo, float), hi=np.asarray(hi, float),
               work=work, prm=prm, gravity=np.asarray(opts.gravity, float),
-              interact=make_interaction(opts.scheme()), b=tait_b(opts.rho0, opts.c0, opts.gamma),
+              interact=make_interaction(scheme_of(opts)), b=tait_b(opts.rho0, opts.c0, opts.gamma),
               dt_min=opts.dt_min if opts.dt_min is not None else 1e-3 * dt_ac,
               mass0=float(p.mass.sum()), bodies=tuple(bodies),
               fluid_lo=np.asarray(fluid_box[0] if fluid_box else lo, float),
@@ -300,7 +273,7 @@ def check(run: Run) -> None:
     if not finite.all():
         i = int(np.flatnonzero(~finite)[0])
         raise StabilityError(
-            f"{where}: particle {p.pid[i]} ({_kind(p.kind[i])}) is NaN/inf. Likely cause: the "
+            f"{where}: particle {p.pid[i]} ({kind_name(p.kind[i])}) is NaN/inf. Likely cause: the "
             f"time step is too large for the forces (lower cfl, or do not force dt) or c0 is "
             f"too low for the flow speeds.{forced}")
     fluid = p.kind == FLUID
@@ -329,19 +302,20 @@ def check(run: Run) -> None:
 
 def check_tunnelling(run: Run) -> None:
     """Stop when fluid has got deeper than dp/2 into a body: past the centres of its outer
-    particle layer, so through the boundary. Only links that say they are boxes (`box_half`) are checked: for a
-    box the test is exact and costs one pass over the fluid."""
+    particle layer, so through the boundary. Only links that offer a cheap exact test
+    (`deep_inside`, from analytic shapes) are checked each step; mesh bodies are watched by the
+    monitors at each output instead."""
     p = run.p
     fluid = None
     for b in run.bodies:
-        half = getattr(b, "box_half", None)
-        if half is None:
+        deep_inside = getattr(b, "deep_inside", None)
+        if deep_inside is None:
             continue
         if fluid is None:
             fluid = p.kind == FLUID
         x, rot, _, _ = b.pose()
         local = rot.T @ (p.pos[:, fluid] - np.asarray(x)[:, None])
-        deep = np.all(np.abs(local) < (np.asarray(half) - 0.5 * run.opts.dp)[:, None], axis=0)
+        deep = deep_inside(local)
         if deep.any():
             k = int(np.flatnonzero(deep)[0])
             pid = p.pid[np.flatnonzero(fluid)[k]]
@@ -351,10 +325,6 @@ def check_tunnelling(run: Run) -> None:
                 f"axes. Likely cause: too few body particle layers for the pressure or speed "
                 f"(boundary.body_lattice = \"support\"), a body started overlapping the fluid, "
                 f"or dp too coarse; the repulsive boundary (boundary.body) also helps.")
-
-
-def _kind(k) -> str:
-    return ("fluid", "wall", "body")[int(k)]
 
 
 def advance(run: Run, t_end: float, output_dt: Optional[float] = None,

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from services.scene import SceneError, load_scene, parse_scene
-from services.simulate import build_run
-from services.validate_bodies import buoyancy_tables
+from services.assemble.run import build_run
+from services.validation.bodies import buoyancy_tables
 from sph_engine import terms
-from sph_engine.bodies import BODY, BodyParticles, body_wrench, box_surface, place_body, rotation_2d
+from sph_engine.kinds import BODY
+from sph_engine.bodies import BodyParticles, body_wrench, box_surface, place_body, rotation_2d
 from sph_engine.interaction import FLUID
 from sph_engine.particles import Particles, fluid_block
 from sph_engine.solver import SPHOptions, advance, forces, prepare, sort_by_cell

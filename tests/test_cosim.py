@@ -11,9 +11,9 @@ import pytest
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from services.launcher import launch
+from services.cosim.launcher import launch
 from services.scene import SceneError, load_scene
-from services.simulate import build_run
+from services.assemble.run import build_run
 from sph_engine.solver import advance
 
 
@@ -115,7 +115,7 @@ def _alive(pid):
 def rotor_scene(tmp_path, base="floating-cube-2d", fraction=0.3, model="constant-fraction",
                 extra=""):
     """A built-in scene with a rotor added."""
-    src = os.path.join(os.path.dirname(__file__), "..", "services", "scenes", f"{base}.toml")
+    src = os.path.join(os.path.dirname(__file__), "..", "services", "scene", "scenes", f"{base}.toml")
     f = tmp_path / f"{base}-{model}.toml"
     f.write_text(open(src).read().replace(f'name = "{base}"', f'name = "{base}-rotor"')
                  + f'\n[rotor]\nmodel = "{model}"\nfraction = {fraction}\n{extra}')
@@ -193,7 +193,7 @@ def test_two_runs_at_once_do_not_meet(tmp_path):
 def test_services_can_use_a_zenoh_router(tmp_path):
     """The multi-host layout: every process is a client of a router the user runs."""
     import zenoh
-    from services import transport
+    from services.cosim import transport
     port = transport.free_port()
     router = zenoh.open(transport.config(listen=[transport.endpoint(port)], mode="router"))
     try:

@@ -57,7 +57,7 @@ def test_bad_meshes_are_named(tmp_path):
 def test_heli_scenes_load_and_bad_file_is_named(tmp_path):
     s = load_scene("heli-drop-calm")
     b = s.bodies[0]
-    assert b.shape == "stl" and b.mass == 6.0 and len(b.accelerometers) == 3 and s.rotor is not None
+    assert b.shape.name == "stl" and b.mass == 6.0 and len(b.accelerometers) == 3 and s.rotor is not None
     assert load_scene("heli-drop-forward").bodies[0].pitch == 6.0
     data = {"tank": {"size": [2, 1, 1]}, "fluid": [{"min": [0, 0, 0], "max": [2, 1, 0.4]}],
             "sph": {"dp": 0.05}, "body": [{"shape": "stl", "file": str(tmp_path / "x.stl"),
@@ -86,8 +86,8 @@ def test_skin_patches_average_pressures():
 
 @pytest.mark.slow
 def test_heli_drop_records_accelerometers_and_skin_pressure(tmp_path):
-    from services.launcher import launch
-    from services.logs import by_topic, records
+    from services.cosim.launcher import launch
+    from services.logs.read import by_topic, records
     res = launch("heli-drop-calm", {"time.end": 0.03}, out_dir=str(tmp_path), quiet=True)
     assert res.ok, res.message
     assert res.components == ["recorder", "sph", "body", "rotor"]

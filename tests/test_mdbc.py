@@ -89,8 +89,8 @@ def test_hydrostatic_tank_with_mdbc_stays_within_the_gate():
     """The still-water tank of `ditch validate hydrostatic` with mDBC walls: after 1 s the RMS
     pressure error is within the 2 % gate and the mass is exact (dp 0.05)."""
     from services.scene import load_scene
-    from services.simulate import build_run
-    from services.validate import hydrostatic_error
+    from services.assemble.run import build_run
+    from services.validation.fluid import hydrostatic_error
     from sph_engine.solver import advance
     for dp in (0.05,):
         scene = load_scene("hydrostatic-2d", {"sph.dp": dp, "boundary.method": "mdbc"})

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sph_engine.neighbours import counting_sort
-from sph_engine.solver import forces, sort_by_cell
+from sph_engine.solver import forces, scheme_of, sort_by_cell
 from sph_engine.interaction import WALL, fluid_near, make_interaction
 
 from conftest import small_tank
@@ -27,7 +27,7 @@ def test_cell_list_equals_all_pairs_exactly(dim, extra):
     run = small_tank(dim, dp=0.1 if dim == 3 else 0.05, jitter=0.3, **extra)
     cell = rates(run)
     ref_opts = dataclasses.replace(run.opts, neighbours="all-pairs")
-    run.interact = make_interaction(ref_opts.scheme())
+    run.interact = make_interaction(scheme_of(ref_opts))
     ref = rates(run)  # already sorted: same order
     assert np.abs(cell[0]).max() > 0 and np.abs(cell[1]).max() > 0
     # the cell list skips wall particles with no fluid in their cells: some must be skipped

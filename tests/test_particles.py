@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from services.validate import reference_csv
+from services.validation.common import reference_csv
 from sph_engine.particles import count_estimate, fluid_block, make_particles, tank_walls
 
 TANK = [3.0, 3.0, 3.0]

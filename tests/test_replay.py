@@ -9,11 +9,13 @@ import pytest
 import zenoh
 
 import schemas
-from services import transport
-from services.analysis import export_csv, export_vtk, info, plot
-from services.launcher import launch
-from services.logs import by_topic, records
-from services.replay import replay_rotor, republish
+from services.cosim import transport
+from services.logs.export import export_csv, export_vtk
+from services.logs.info import info
+from services.logs.plot import plot
+from services.cosim.launcher import launch
+from services.logs.read import by_topic, records
+from services.logs.replay import replay_rotor, republish
 
 from test_cosim import rotor_scene
 
@@ -65,7 +67,7 @@ def test_ground_effect_sees_the_sph_surface_live_and_in_replay(tmp_path):
                        tmp_path / "again.mcap")
     assert out["identical_to_recorded"] is True
     from services.scene import load_scene
-    from services.simulate import build_run
+    from services.assemble.run import build_run
     from sph_engine.solver import advance
     run = build_run(load_scene(scene, over))
     advance(run, 0.45)

@@ -126,7 +126,7 @@ def ditch(env, *args):
 def test_plugin_is_listed_and_used_by_run(plugin_env, tmp_path):
     r = ditch(plugin_env, "rotor", "list")
     assert r.returncode == 0 and "half-lift" in r.stdout and "ditch-test-rotor" in r.stdout
-    src = open(os.path.join(os.path.dirname(__file__), "..", "services", "scenes", "cube-drop-2d.toml")).read()
+    src = open(os.path.join(os.path.dirname(__file__), "..", "services", "scene", "scenes", "cube-drop-2d.toml")).read()
     scene = tmp_path / "plugin.toml"
     scene.write_text(src + '\n[rotor]\nmodel = "half-lift"\ngain = 0.5\n')
     r = ditch(plugin_env, "run", str(scene), "--dp", "0.1", "--end", "0.1", "--out", str(tmp_path))
@@ -145,7 +145,7 @@ def test_plugin_is_listed_and_used_by_run(plugin_env, tmp_path):
 
 
 def test_broken_plugins_are_named(plugin_env, tmp_path):
-    src = open(os.path.join(os.path.dirname(__file__), "..", "services", "scenes", "cube-drop-2d.toml")).read()
+    src = open(os.path.join(os.path.dirname(__file__), "..", "services", "scene", "scenes", "cube-drop-2d.toml")).read()
     for model, why in (("broken", "licence server unreachable"), ("missing", "failed to import")):
         scene = tmp_path / f"{model}.toml"
         scene.write_text(src + f'\n[rotor]\nmodel = "{model}"\n')

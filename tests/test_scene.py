@@ -4,6 +4,7 @@ import tomllib
 
 import pytest
 
+from sph_engine.solver import scheme_of
 from services.scene import SceneError, builtin_scenes, load_scene, parse_scene, scene_to_dict, to_toml
 
 GOOD = {
@@ -44,10 +45,10 @@ def test_boundary_method_reaches_the_solver_and_round_trips():
     data = copy.deepcopy(GOOD)
     data["boundary"] = {"method": "mdbc"}
     s = parse_scene(data, "t.toml")
-    assert s.boundary.method == "mdbc" and s.sph.boundary_method == "mdbc" and s.sph.scheme().mdbc
+    assert s.boundary.method == "mdbc" and s.sph.boundary_method == "mdbc" and scheme_of(s.sph).mdbc
     again = parse_scene(tomllib.loads(to_toml(scene_to_dict(s))), "t.toml")
     assert again == s
-    assert parse_scene(copy.deepcopy(GOOD), "t.toml").sph.scheme().mdbc is False
+    assert scheme_of(parse_scene(copy.deepcopy(GOOD), "t.toml").sph).mdbc is False
 
 
 def test_non_positive_spacing():

@@ -4,9 +4,9 @@ import pytest
 from google.protobuf import descriptor_pb2
 
 import schemas
-from services.body_service import frame_message, state_message
-from services.keys import message_class
-from services.recorder import _times
+from services.cosim.body import frame_message, state_message
+from services.cosim.keys import message_class
+from services.cosim.recorder import _times
 import rigid_body
 
 
@@ -35,8 +35,8 @@ def test_loads_and_control_and_progress_roundtrip():
 
 def test_foxglove_frames_roundtrip():
     from services.scene import load_scene
-    from services.simulate import build_run
-    from services.sph_service import point_cloud
+    from services.assemble.run import build_run
+    from services.cosim.sph import point_cloud
     run = build_run(load_scene("cube-drop-2d", {"sph.dp": 0.1}))
     pc = point_cloud(run)
     back = roundtrip(pc)

@@ -9,7 +9,7 @@ from sph_engine.solver import SPHOptions, StabilityError, advance, prepare, step
 
 from conftest import small_tank
 from services.scene import load_scene
-from services.simulate import build_run
+from services.assemble.run import build_run
 
 
 def free_blob(dim=2, dp=0.05, **opts):

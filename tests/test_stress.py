@@ -1,7 +1,7 @@
 """Stiff and extreme cases: each runs stably or stops with a diagnostic (never silently bad)."""
 import pytest
 
-from services.stress import CASES, run_case
+from services.validation.stress import CASES, run_case
 
 FAST = [n for n, (_, _, fast) in CASES.items() if fast]
 SLOW = [n for n, (_, _, fast) in CASES.items() if not fast]
@@ -36,7 +36,7 @@ def test_slow_stress_case(name):
 def test_fluid_tunnelling_into_a_box_body_is_stopped():
     """Push a fluid particle past the outer layer of the cube: the guard names it."""
     from services.scene import load_scene
-    from services.simulate import build_run
+    from services.assemble.run import build_run
     from sph_engine.solver import StabilityError, check
     run = build_run(load_scene("cube-drop-2d", {"sph.dp": 0.1}))
     fluid = [i for i in range(run.p.n) if run.p.kind[i] == 0]

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from services.scene import load_scene
-from services.simulate import build_run, inside_bodies
-from services.validate_all import observed_order, plot, run_all, table, write_record
+from services.assemble.bodies import inside_bodies
+from services.assemble.run import build_run
+from services.validation.sweep import observed_order, plot, run_all, table, write_record
 from sph_engine.diagnostics import monitors
 
 
@@ -33,12 +34,12 @@ def test_all_with_a_tight_budget_runs_coarse_only_and_records(tmp_path):
 def test_monitors_count_leaks_and_fluid_inside_bodies():
     scene = load_scene("cube-drop-2d", {"sph.dp": 0.1})
     run = build_run(scene)
-    m0 = monitors(run, scene.tank_size, inside_bodies(scene, run))
+    m0 = monitors(run, scene.tank_size, inside_bodies(scene, run.bodies, scene.sph.dp))
     assert m0["leaked"] == 0 and m0["inside_body"] == 0 and m0["fluid_mass"] > 0
     fluid = np.flatnonzero(run.p.kind == 0)
     run.p.pos[0, fluid[0]] = -0.08             # through the left wall, beyond dp/2
     run.p.pos[:, fluid[1]] = [2.0, 2.25]        # inside the cube
-    m1 = monitors(run, scene.tank_size, inside_bodies(scene, run))
+    m1 = monitors(run, scene.tank_size, inside_bodies(scene, run.bodies, scene.sph.dp))
     assert m1["leaked"] == 1 and m1["inside_body"] == 1
     assert m1["kinetic"] == 0.0 and m1["potential"] > 0
 
@@ -46,7 +47,8 @@ def test_monitors_count_leaks_and_fluid_inside_bodies():
 def test_dam_break_error_against_the_reference_and_its_release_shift():
     """The front metric: a front that follows the experiment exactly scores 0; the same front
     run 0.175 earlier scores > 0 raw and 0 with the release shift; a front 10 % ahead scores 0.1."""
-    from services.validate import DAM_RELEASE_SHIFT, dam_break_error, reference_csv
+    from services.validation.common import reference_csv
+    from services.validation.fluid import DAM_RELEASE_SHIFT, dam_break_error
     ref = reference_csv("martin_moyce_1952.csv")
     big = ref["a_inch"] == 2.25          # one series, so the curve is a function of T
     # sampled at the reference's own T (and T - shift), so re-interpolation is exact there
@@ -67,7 +69,8 @@ def test_dam_break_error_against_the_reference_and_its_release_shift():
 
 
 def test_validate_table_prints_a_cases_own_columns_and_notes():
-    from services.validate import DAM_COLUMNS, format_table
+    from services.validation.common import format_table
+    from services.validation.fluid import DAM_COLUMNS
     row = dict(dp=0.04, particles=2093, steps=5170, wall_s=4.8, error=0.173, passed=False,
                particles_across=25, worst_T=1.212, lead_at_T2=0.125, release_corrected_error=0.062)
     text = format_table({"case": "dam-break-2d", "reference": "MM", "gate": "15 %",

@@ -1,7 +1,7 @@
 """The validation gates at the cases' default resolutions (slow: `make test-slow`, run by CI)."""
 import pytest
 
-from services.validate import dam_break_2d, hydrostatic
+from services.validation.fluid import dam_break_2d, hydrostatic
 
 pytestmark = pytest.mark.slow
 
@@ -47,19 +47,19 @@ def test_dam_break_front_gate(dam_break):
 
 
 def test_floating_cube_2d_equilibrium_within_half_dp():
-    from services.validate_bodies import floating_cube_2d
+    from services.validation.bodies import floating_cube_2d
     res = floating_cube_2d([1.0, 0.5], quiet=True)
     assert res["passed"], res
 
 
 def test_floating_cube_3d_equilibrium_within_half_dp():
-    from services.validate_bodies import floating_cube_3d
+    from services.validation.bodies import floating_cube_3d
     res = floating_cube_3d([2.0], quiet=True)
     assert res["passed"], res
 
 
 def test_cube_drop_dbc_oscillates_more_than_repulsive(tmp_path):
-    from services.validate_bodies import cube_drop_2d
+    from services.validation.bodies import cube_drop_2d
     res = cube_drop_2d(quiet=True, plot=str(tmp_path / "drop.png"))
     assert res["passed"], res
     assert (tmp_path / "drop.png").stat().st_size > 10_000
@@ -76,7 +76,7 @@ def test_light_body_explicit_coupling_stays_bounded(added_mass):
     coupling: measured stable with and without stabilisation (issue 3 notes)."""
     import numpy as np
     from services.scene import load_scene
-    from services.simulate import build_run
+    from services.assemble.run import build_run
     from sph_engine.solver import advance
     scene = load_scene("cube-drop-2d", {"body": [{"size": [0.5, 0.5], "center": [2.0, 2.25],
                                                   "density": 100.0, "added_mass": added_mass}],

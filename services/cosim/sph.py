@@ -5,13 +5,16 @@ import time
 import numpy as np
 
 import schemas
-from sph_engine.coupling import hub_probe, pose_from, wrench_to_3d
-from sph_engine.interaction import FLUID
+from sph_engine.kinds import FLUID
 from sph_engine.solver import StabilityError, advance
 
+from ..assemble.bodies import inside_bodies
+from ..assemble.inprocess import monitor_line, summary
+from ..assemble.link import hub_probe, pose_from, wrench_to_3d
+from ..assemble.rotor import rotor_probe
+from ..assemble.run import build_run
 from . import keys
 from .participant import serve
-from .simulate import build_run, rotor_probe, summary
 
 
 class RemoteBody:
@@ -127,8 +130,7 @@ def _work(part) -> None:
         skin = (g0, idx, [schemas.vec3(c) for c in c3], part.publisher("skin_pressure"))
 
     from sph_engine.diagnostics import monitors
-    from .simulate import inside_bodies, monitor_line
-    inside = inside_bodies(scene, run)
+    inside = inside_bodies(scene, run.bodies, scene.sph.dp)
     mon_pub = part.publisher("monitors")
     seen = []
 

@@ -1,14 +1,12 @@
 """The 6-DOF fuselage dynamics service: publishes body state k, waits for the fluid (and rotor)
 loads of step k, integrates to k+1 with the dt the SPH service chose."""
-import numpy as np
-
 import rigid_body
 import schemas
-from sph_engine.coupling import angular_velocity_world, body_loads, gravity_3d
 
+from ..assemble.bodies import accelerometer_points, rigid_body_of
+from ..assemble.link import angular_velocity_world, body_loads, gravity_3d
 from . import keys
 from .participant import serve
-from .simulate import rigid_body_of
 
 
 def state_message(k: int, t: float, s: rigid_body.BodyState):
@@ -26,19 +24,6 @@ def frame_message(t: float, s: rigid_body.BodyState):
     m.translation.x, m.translation.y, m.translation.z = (float(v) for v in s.x)
     m.rotation.w, m.rotation.x, m.rotation.y, m.rotation.z = (float(v) for v in s.q)
     return m
-
-
-def accelerometer_points(cfg):
-    """Names and body-frame positions (about the CG) of the scene's virtual accelerometers."""
-    if not cfg.accelerometers:
-        return [], np.zeros((0, 3))
-    if cfg.cg:
-        cg = np.asarray(cfg.cg, float)
-    else:  # the uniform body's centre of mass, as body_mesh uses
-        from sph_engine.mesh_particles import load_mesh
-        cg = np.asarray(load_mesh(cfg.file, cfg.units)[0].center_mass, float)
-    names = [n for n, _ in cfg.accelerometers]
-    return names, np.array([np.asarray(p, float) - cg for _, p in cfg.accelerometers])
 
 
 def main(config: dict) -> int:

@@ -1,4 +1,4 @@
-"""Process entry point of a service: python -m services.worker COMPONENT CONFIG_JSON."""
+"""Process entry point of a service: python -m services.cosim.worker COMPONENT CONFIG_JSON."""
 import ctypes
 import json
 import os
@@ -24,7 +24,7 @@ def die_with_parent(parent_pid) -> None:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 2 or argv[0] not in COMPONENTS:
-        print(f"usage: python -m services.worker {{{'|'.join(COMPONENTS)}}} CONFIG_JSON",
+        print(f"usage: python -m services.cosim.worker {{{'|'.join(COMPONENTS)}}} CONFIG_JSON",
               file=sys.stderr)
         return 2
     config = json.loads(argv[1])
@@ -34,11 +34,11 @@ def main(argv=None) -> int:
         import faulthandler
         faulthandler.dump_traceback_later(float(os.environ["DITCH_DUMP_STACKS_AFTER"]), repeat=True)
     if argv[0] == "sph":
-        from .sph_service import main as run
+        from .sph import main as run
     elif argv[0] == "body":
-        from .body_service import main as run
+        from .body import main as run
     elif argv[0] == "rotor":
-        from .rotor_service import main as run
+        from .rotor import main as run
     else:
         from .recorder import main as run
     return run(config)

@@ -1,7 +1,7 @@
 """The launcher: owns a run. Starts only the processes the scene needs, hosts the Zenoh router
 they connect to (loopback, free port), starts the run when every service is alive, shows
 progress, and aborts the whole run within seconds when a service dies or misses a step deadline,
-naming it. Children die with the launcher (they set PR_SET_PDEATHSIG first thing, services/worker.py), so
+naming it. Children die with the launcher (they set PR_SET_PDEATHSIG first thing, services/cosim/worker.py), so
 no orphan is left.
 """
 import json
@@ -22,8 +22,9 @@ import zenoh
 import schemas
 
 from . import keys, transport
-from .scene import Scene, load_scene, scene_to_dict, to_toml
-from .simulate import Progress
+from ..assemble.progress import Progress
+from ..assemble.provenance import git_commit, versions
+from ..scene import Scene, load_scene, scene_to_dict, to_toml
 
 STOP_GRACE_S = 5.0
 
@@ -50,25 +51,6 @@ def components_of(scene: Scene) -> list:
     if scene.rotor is not None:
         comps.append("rotor")
     return comps
-
-
-def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, timeout=5).stdout.strip() or "unknown"
-    except Exception:
-        return "unknown"
-
-
-def _versions() -> dict:
-    import importlib.metadata as md
-    out = {"python": sys.version.split()[0]}
-    for pkg in ("ditchsim", "numba", "numpy", "eclipse-zenoh", "mcap", "protobuf"):
-        try:
-            out[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            out[pkg] = "?"
-    return out
 
 
 class Monitor:
@@ -157,7 +139,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
             "parent_pid": os.getpid()}
     metadata = {"scene": to_toml(scene_to_dict(scene)), "run_id": run_id,
                 "git_commit": git_commit(), "schema_version": schemas.SCHEMA_VERSION,
-                **{f"version.{k}": v for k, v in _versions().items()}}
+                **{f"version.{k}": v for k, v in versions().items()}}
     procs = {}
     t_start = time.monotonic()
     result = RunResult(ok=False, run_id=run_id, log=log, components=comps)
@@ -169,7 +151,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         # a small machine that spin starves the body process the SPH is waiting for
         env = dict(os.environ)
         env.setdefault("GOMP_SPINCOUNT", "20000")
-        procs[comp] = (subprocess.Popen([sys.executable, "-m", "services.worker", comp, json.dumps(cfg)],
+        procs[comp] = (subprocess.Popen([sys.executable, "-m", "services.cosim.worker", comp, json.dumps(cfg)],
                                         stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(),
                                         env=env), errf)
 

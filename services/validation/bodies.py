@@ -1,4 +1,5 @@
-"""Floating-body validation cases (reference README section 1; paper Tables 2-3, Fig. 7)."""
+"""Body validation cases: the paper's lattice buoyancy (Tables 2-3), floating cubes at
+equilibrium, and the cube drop comparing fluid-body boundaries (paper Fig. 7)."""
 import math
 
 import numpy as np
@@ -7,8 +8,8 @@ from sph_engine.bodies import box_surface, displaced_count
 from sph_engine.diagnostics import free_surface_level
 from sph_engine.particles import fluid_block
 
-from .scene import load_scene
-from .validate import _row, _timed_run, case_scene, reference_csv
+from .common import case_scene, reference_csv, row, timed_run
+from .registry import case
 
 # --- paper Tables 2 and 3: lattice buoyancy -------------------------------------------------
 TANK, DEPTH, CUBE = 3.0, 2.0, 1.0
@@ -37,7 +38,11 @@ def lattice_buoyancy(dp, fill="paper", shift=0.0, cube=CUBE):
             "floating": {"displaced": flt, "mass": flt * m, "error_pct": 100 * (flt * m / true_flt - 1)}}
 
 
-def buoyancy_tables(dps=None, quiet=False) -> dict:
+@case(name="buoyancy-tables", reference="Woodgate et al. 2013 Tables 2-3",
+      gate="paper counts and errors exact; default convention exact when size/dp is whole",
+      dps=(0.1, 0.07, 0.05, 0.03, 0.02), dim=3, takes_set=False,
+      summary="lattice buoyancy of a cube, as the paper counts it (no run)")
+def buoyancy_tables(dps, quiet=False, overrides=None, plot=None) -> dict:
     ref = reference_csv("paper_lattice_tables.csv")
     runs = []
     for table, key in ((2, "submerged"), (3, "floating")):
@@ -57,7 +62,7 @@ def buoyancy_tables(dps=None, quiet=False) -> dict:
                          "passed": bool(ok), "fill": "paper"})
     # the default convention: exact whenever the cube is a whole number of dp, wherever it sits;
     # otherwise the error falls with dp
-    for dp in dps or [0.1, 0.07, 0.05, 0.03, 0.02]:
+    for dp in dps:
         for shift in (0.0, 0.37 * dp):
             got = lattice_buoyancy(dp, "exact", shift=shift)
             err = abs(got["submerged"]["error_pct"])
@@ -68,9 +73,7 @@ def buoyancy_tables(dps=None, quiet=False) -> dict:
                          "floating_error": round(abs(got["floating"]["error_pct"]), 4),
                          "passed": bool(err < 1e-9 if whole else err < 100 * 3 * dp / CUBE),
                          "fill": "exact"})
-    return {"case": "buoyancy-tables", "reference": "Woodgate et al. 2013 Tables 2-3",
-            "gate": "paper counts and errors exact; default convention exact when size/dp is whole",
-            "runs": runs, "passed": all(r["passed"] for r in runs)}
+    return {"runs": runs, "passed": all(r["passed"] for r in runs)}
 
 
 # --- floating cube: equilibrium height relative to the free surface ------------------------------
@@ -92,26 +95,33 @@ def floating_cube(name, dps, quiet=False, overrides=None) -> dict:
             t.append(run.t)
             rel.append(x[-1] - level)
 
-        run, compile_s = _timed_run(scene, on_output=record, output_dt=scene.time.output_every,
+        run, compile_s = timed_run(scene, on_output=record, output_dt=scene.time.output_every,
                                     quiet=quiet)
         t, rel = np.asarray(t), np.asarray(rel)
         late = t >= 0.6 * t[-1]
         mean = float(rel[late].mean())
         err = abs(mean - target)
-        runs.append(_row(scene, run, compile_s, err, err <= dp / 2, target=target,
+        runs.append(row(scene, run, compile_s, err, err <= dp / 2, target=target,
                          cg_above_surface=round(mean, 4),
                          heave_amplitude=round(float(np.ptp(rel[late]) / 2), 4),
                          absolute_cg=round(float(run.bodies[0].pose()[0][-1]), 4)))
-    return {"case": name, "reference": "equilibrium: CG at size/2 - draft above the free surface",
-            "gate": "error <= dp/2", "runs": runs, "passed": all(r["passed"] for r in runs)}
+    return {"runs": runs, "passed": all(r["passed"] for r in runs)}
 
 
-def floating_cube_2d(dps=None, quiet=False, overrides=None):
-    return floating_cube("floating-cube-2d", dps or [1.0, 0.5, 0.25], quiet, overrides)
+FLOATING = dict(reference="equilibrium: CG at size/2 - draft above the free surface",
+                gate="error <= dp/2")
 
 
-def floating_cube_3d(dps=None, quiet=False, overrides=None):
-    return floating_cube("floating-cube-3d", dps or [2.0, 1.5, 1.0], quiet, overrides)
+@case(name="floating-cube-2d", scene="floating-cube-2d", dps=(1.0, 0.5, 0.25),
+      ladder=(1.0, 0.5, 0.25), dim=2, summary="a 2D box floats at its draft", **FLOATING)
+def floating_cube_2d(dps, quiet=False, overrides=None, plot=None):
+    return floating_cube("floating-cube-2d", dps, quiet, overrides)
+
+
+@case(name="floating-cube-3d", scene="floating-cube-3d", dps=(2.0, 1.5, 1.0),
+      ladder=(2.0, 1.5, 1.0), dim=3, summary="a 3D box floats at its draft", **FLOATING)
+def floating_cube_3d(dps, quiet=False, overrides=None, plot=None):
+    return floating_cube("floating-cube-3d", dps, quiet, overrides)
 
 
 # --- cube drop: DBC against the repulsive boundary (paper Fig. 7) -----------------------------
@@ -130,8 +140,8 @@ def _oscillation(t, v, t0, window=0.1):
 
 def cube_drop_history(boundary, dp=None, quiet=False, method="dbc", overrides=None):
     over = {**(overrides or {}), "boundary.body": boundary, "boundary.method": method}
-    scene = load_scene("cube-drop-2d", over | ({"sph.dp": dp} if dp else {}))
-    run, compile_s = _timed_run(scene, quiet=quiet)
+    scene = case_scene("cube-drop-2d", dp, over)
+    run, compile_s = timed_run(scene, quiet=quiet)
     h = run.bodies[0].history
     t = np.array([r[0] for r in h])
     z = np.array([r[1][2] for r in h])
@@ -143,12 +153,16 @@ def cube_drop_history(boundary, dp=None, quiet=False, method="dbc", overrides=No
     return scene, run, compile_s, t, z, v, a, t_impact
 
 
-def cube_drop_2d(dps=None, quiet=False, plot=None, overrides=None) -> dict:
+@case(name="cube-drop-2d", scene="cube-drop-2d",
+      reference="paper Fig. 7: DBC oscillates, repulsive does not (and mDBC, for comparison)",
+      gate="velocity oscillation (RMS about a 0.1 s moving average) lower with repulsive",
+      dim=2, plots=True, summary="a box dropped on water: DBC, repulsive and mDBC boundaries")
+def cube_drop_2d(dps, quiet=False, overrides=None, plot=None) -> dict:
     runs, curves = [], {}
     # the paper's pair (DBC, repulsive), then DBC bodies and walls with mDBC densities
     for boundary, method in (("dbc", "dbc"), ("repulsive", "dbc"), ("dbc", "mdbc")):
         scene, run, compile_s, t, z, v, a, t_imp = cube_drop_history(
-            boundary, (dps or [None])[0], quiet, method, overrides)
+            boundary, dps[0], quiet, method, overrides)
         name = "mdbc" if method == "mdbc" else boundary
         # the body's own sample spacing is dt; resample to 1 ms for a fair comparison
         tr = np.arange(t[0], t[-1], 1e-3)
@@ -156,17 +170,14 @@ def cube_drop_2d(dps=None, quiet=False, plot=None, overrides=None) -> dict:
         osc_v = _oscillation(tr, vr, t_imp + 0.05)
         osc_a = _oscillation(tr, ar, t_imp + 0.05)
         curves[name] = (tr, vr, ar)
-        runs.append(_row(scene, run, compile_s, osc_v, bool(np.isfinite(osc_v)), boundary=name,
+        runs.append(row(scene, run, compile_s, osc_v, bool(np.isfinite(osc_v)), boundary=name,
                          velocity_oscillation_rms=round(osc_v, 5),
                          acceleration_oscillation_rms=round(osc_a, 3),
                          min_velocity=round(float(v.min()), 4), final_cg=round(float(z[-1]), 4)))
     if plot:
         plot_cube_drop(curves, plot)
     dbc, rep = runs[0]["error"], runs[1]["error"]
-    return {"case": "cube-drop-2d", "reference": "paper Fig. 7: DBC oscillates, repulsive does not "
-                                                 "(and mDBC, for comparison)",
-            "gate": "velocity oscillation (RMS about a 0.1 s moving average) lower with repulsive",
-            "columns": (("boundary", "boundary", ">9s"),
+    return {"columns": (("boundary", "boundary", ">9s"),
                         ("acceleration_oscillation_rms", "acc RMS", ">9.3f")),
             "notes": ["error: velocity oscillation RMS [m/s]; acc RMS: the same for the "
                       "acceleration [m/s^2]; mdbc: DBC body and walls with mDBC densities"],

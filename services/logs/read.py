@@ -84,7 +84,7 @@ def metadata(path) -> dict:
 
 def scene_of(path):
     """The resolved scene recorded in the log's metadata."""
-    from .scene import parse_scene
+    from ..scene import parse_scene
     text = metadata(path).get("scene")
     if not text:
         raise LogError(f"{path}: the log has no scene in its metadata")

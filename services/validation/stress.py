@@ -8,16 +8,18 @@ import time
 import numpy as np
 
 from sph_engine.diagnostics import monitors
+from sph_engine.kinds import BODY, FLUID
 from sph_engine.solver import StabilityError, advance
 
-from .scene import SceneError, load_scene
-from .simulate import build_run, inside_bodies
+from ..assemble.bodies import inside_bodies
+from ..assemble.run import build_run
+from ..scene import SceneError, load_scene
 
-BODY = {"size": [0.5, 0.5], "center": [2.0, 2.25], "density": 500.0}
+CUBE = {"size": [0.5, 0.5], "center": [2.0, 2.25], "density": 500.0}
 
 
 def _body(**kw):
-    return [dict(BODY, **kw)]
+    return [dict(CUBE, **kw)]
 
 
 # name -> (overrides of cube-drop-2d, end time [s], fast: in the default test run)
@@ -65,13 +67,13 @@ def run_case(name):
         run = build_run(scene)
     except Exception as e:
         return row | {"outcome": "refused", "detail": f"{type(e).__name__}: {e}", "wall_s": 0.0}
-    inside = inside_bodies(scene, run)
+    inside = inside_bodies(scene, run.bodies, scene.sph.dp)
     m0 = monitors(run, scene.tank_size, inside)
     e0 = total_energy(run, m0)
     rho_max = [0.0]
 
     def watch(r):
-        f = r.p.kind == 0
+        f = r.p.kind == FLUID
         if f.any():
             rho_max[0] = max(rho_max[0], float(r.p.rho[f].max() / r.opts.rho0))
     try:
@@ -81,7 +83,7 @@ def run_case(name):
                       "wall_s": round(time.perf_counter() - t0, 2)}
     m1 = monitors(run, scene.tank_size, inside)
     b = run.bodies[0].state if run.bodies else None
-    body_min = float(run.p.pos[-1, run.p.kind == 2].min()) if run.bodies else float("nan")
+    body_min = float(run.p.pos[-1, run.p.kind == BODY].min()) if run.bodies else float("nan")
     problems = []
     if m1["leaked"]:
         problems.append(f"{m1['leaked']} fluid particles leaked out of the tank")

@@ -6,11 +6,12 @@ import time
 
 import schemas
 
-from . import keys, transport
-from .logs import LogError, by_topic, metadata, records, scene_of
-from .recorder import McapLog
-from .scene import RotorConfig
-from .simulate import rigid_body_of, rotor_of
+from ..assemble.bodies import rigid_body_of
+from ..assemble.rotor import rotor_of
+from ..cosim import keys, transport
+from ..cosim.recorder import McapLog
+from ..scene import RotorConfig
+from .read import LogError, by_topic, metadata, records, scene_of
 
 
 def _new_key(topic: str, run_id: str) -> str:

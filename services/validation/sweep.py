@@ -11,17 +11,8 @@ import time
 
 import numpy as np
 
-from .validate import _cases
-
-# case -> (resolutions coarse to fine, dimension) ; buoyancy-tables and cube-drop-2d have no
-# resolution study (counting; a boundary comparison) and run once
-LADDERS = {
-    "hydrostatic": ([0.04, 0.02, 0.01], 2),
-    "dam-break-2d": ([0.04, 0.0303, 0.02], 2),
-    "floating-cube-2d": ([1.0, 0.5, 0.25], 2),
-    "floating-cube-3d": ([2.0, 1.5, 1.0], 3),
-}
-SINGLE = ("buoyancy-tables", "cube-drop-2d")
+from ..assemble.provenance import git_commit, versions
+from .registry import cases as registered, run_case
 
 
 def observed_order(runs) -> float:
@@ -34,24 +25,25 @@ def observed_order(runs) -> float:
 
 
 def run_all(budget_s=None, quiet=True, cases=None, stream=None) -> dict:
-    cases = cases or list(LADDERS) + list(SINGLE)
-    fns = _cases()
+    reg = registered()
+    cases = cases or list(reg)
     share = budget_s / len(cases) if budget_s else None
     out = []
     t_all = time.perf_counter()
     for name in cases:
-        if name in SINGLE:
-            res = fns[name](None, quiet=quiet)
+        c = reg[name]
+        if not c.ladder:  # no resolution study (a count, a boundary comparison): run once
+            res = run_case(name, quiet=quiet)
         else:
-            ladder, dim = LADDERS[name]
-            res = fns[name]([ladder[0]], quiet=quiet)
+            ladder, dim = c.ladder, c.dim
+            res = run_case(name, [ladder[0]], quiet=quiet)
             spent = res["runs"][0]["wall_s"]
             for dp in ladder[1:]:
                 predicted = res["runs"][0]["wall_s"] * (ladder[0] / dp) ** (dim + 1)
                 if share is not None and spent + predicted > share:
                     res.setdefault("skipped", []).append({"dp": dp, "predicted_s": round(predicted, 1)})
                     continue
-                more = fns[name]([dp], quiet=quiet)
+                more = run_case(name, [dp], quiet=quiet)
                 res["runs"] += more["runs"]
                 res["passed"] = res["passed"] and more["passed"]
                 spent += more["runs"][0]["wall_s"]
@@ -59,10 +51,9 @@ def run_all(budget_s=None, quiet=True, cases=None, stream=None) -> dict:
         out.append(res)
         if stream is not None:
             print(f"{name}: {'pass' if res['passed'] else 'FAIL'}", file=stream, flush=True)
-    from .launcher import _versions, git_commit
     return {"cases": out, "passed": all(c["passed"] for c in out),
             "total_wall_s": round(time.perf_counter() - t_all, 1), "budget_s": budget_s,
-            "git_commit": git_commit(), "versions": _versions()}
+            "git_commit": git_commit(), "versions": versions()}
 
 
 def table(result) -> str:
@@ -83,12 +74,13 @@ def table(result) -> str:
 
 
 def plot(result, path) -> None:
+    reg = registered()
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7.5, 5))
     for c in result["cases"]:
-        runs = [r for r in c["runs"] if r["wall_s"] > 0 and r["error"] > 0 and c["case"] in LADDERS]
+        runs = [r for r in c["runs"] if r["wall_s"] > 0 and r["error"] > 0 and reg[c["case"]].ladder]
         if not runs:
             continue
         ax.loglog([r["wall_s"] for r in runs], [r["error"] for r in runs], "o-",

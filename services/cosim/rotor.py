@@ -2,7 +2,8 @@
 import schemas
 
 from .participant import serve
-from .simulate import rigid_body_of, rotor_of
+from ..assemble.bodies import rigid_body_of
+from ..assemble.rotor import rotor_of
 
 
 def main(config: dict) -> int:

@@ -79,7 +79,7 @@ class Participant:
 
     def scene(self):
         """The run's scene, with the launcher's overrides."""
-        from .scene import load_scene
+        from ..scene import load_scene
         return load_scene(self.config["scene"], self.config.get("overrides") or {})
 
     def begin(self):

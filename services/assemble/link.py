@@ -1,6 +1,7 @@
-"""The fluid side of the fluid-body coupling, behind a small interface.
+"""The in-process body link: the fluid-body coupling when fluid and bodies share a process,
+and the frame conversions (SPH dimension <-> rigid_body's 3D) both sides of the co-simulation use.
 
-The SPH loop talks to each floating body through a `BodyLink`:
+The SPH loop talks to each body through a `BodyLink` (sph_engine/solver.py, `prepare`):
 
     link.geometry                  BodyParticles (body-frame offsets, normals, first pid)
     link.pose() -> (x, R, v, w)    CG position, rotation matrix, CG velocity, angular velocity,
@@ -18,8 +19,6 @@ import numpy as np
 
 import rigid_body
 from rigid_body import quaternion as quat
-
-from .bodies import BodyParticles
 
 
 def angular_velocity_world(state: rigid_body.BodyState) -> np.ndarray:
@@ -73,11 +72,11 @@ def hub_probe(state, hub, dim, probe_radius, half_size):
 
 
 class InProcessBody:
-    """A floating body integrated in the SPH process. gravity: SPH-dimension vector [m/s^2].
+    """A floating body integrated in the SPH process. geometry: sph_engine.bodies.BodyParticles. gravity: SPH-dimension vector [m/s^2].
     rotor: optional callable (t, state, water_level) -> (force, moment) in world coordinates;
     rotor_probe: (hub offset, probe radius, body half size) for the water level it sees."""
 
-    def __init__(self, geometry: BodyParticles, body: rigid_body.Body,
+    def __init__(self, geometry, body: rigid_body.Body,
                  state: rigid_body.BodyState, gravity, dim: int, rotor=None, rotor_probe=None):
         self.geometry, self.body, self.state, self.dim = geometry, body, state, dim
         self.g3 = gravity_3d(gravity, dim)

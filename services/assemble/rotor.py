@@ -1,0 +1,36 @@
+"""The scene's rotor as a wrench function of (t, body state, water level), the same in-process,
+in the rotor service and in replay; and where the rotor looks for the water under its hub."""
+import numpy as np
+
+from rigid_body import quaternion as quat
+
+
+def rotor_of(scene, body):
+    """The scene's rotor as a callable (t, state, water_level=None) -> (force, moment) [world],
+    or None. Without a measured level the hub height is taken above the still-water level."""
+    if scene.rotor is None:
+        return None
+    from rotor import Environment, make_model, state_arrays
+    g = float(np.linalg.norm(scene.sph.gravity))
+    model = make_model(scene.rotor.model, scene.rotor.param_dict)
+    weight = body.props.mass * g
+    hub = np.asarray(scene.rotor.hub, float)
+    water = scene.sph.still_water_level
+    vertical = 2  # rigid-body (3D) frame: z up
+
+    def wrench(t, state, water_level=None):
+        x, q, _, _ = state_arrays(state)
+        hub_z = x[vertical] + (quat.to_matrix(q) @ hub)[vertical]
+        level = water if water_level is None else water_level
+        return model.step(t, 0.0, state, Environment(hub_height=hub_z - level, weight=weight))
+    return wrench
+
+
+def rotor_probe(scene):
+    """(hub offset [body axes, 3D], probe radius, body half size [horizontal]) for the water
+    level under the rotor: columns within the rotor radius (or the body size), outside the
+    body's footprint."""
+    cfg = scene.bodies[0]
+    half = np.asarray(cfg.size[:-1], float) / 2 + scene.sph.dp
+    radius = float(scene.rotor.param_dict.get("radius", 0.0)) or 2.0 * float(max(cfg.size))
+    return np.asarray(scene.rotor.hub, float), max(radius, float(half.max()) + 4 * scene.sph.h), half

@@ -1,0 +1,1 @@
+"""Run logs (MCAP): reading (read.py), replay, info, plot and export."""

@@ -1,0 +1,144 @@
+"""The scene model: typed, frozen configs of a run (tank, fluid, boundary, SPH options, bodies,
+rotor, time), in SI units. `parse.py` builds them from TOML and checks every key; `write.py`
+turns them back into TOML. Built-in scenes live in `services/scene/scenes/*.toml`.
+
+    [tank]      size = [L, H] (2D) or [Lx, Ly, H] (3D); the vertical axis is the last one
+    [[fluid]]   min = [...], max = [...]        (one table per block)
+    [boundary]  lattice = "single" | "double" | "support", fill = "exact" | "paper",
+                method = "dbc" | "mdbc", body = "dbc" | "repulsive", body_lattice
+    [sph]       dp, kernel, h_factor, c0 or speed_max, ... (see SPHOptions)
+    [[body]]    shape = "box" | "circle" | "sphere" | "stl" (sph_engine/shapes.py), its keys,
+                center, density or mass, velocity, fixed, added_mass, inertia, pitch,
+                accelerometers
+    [rotor]     model, hub, the model's parameters
+    [time]      end, output_every
+"""
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+from sph_engine.options import SPHOptions, support_factor
+from sph_engine.particles import count_estimate
+from sph_engine.shapes import Shape
+
+LATTICES = ("single", "double", "support")  # paper section 3.1.3 type 1, type 2; or fill 2h
+DOFS = {2: ("x", "z", "rotation"), 3: ("x", "y", "z", "roll", "pitch", "yaw")}
+
+
+class SceneError(ValueError):
+    """A scene that cannot run; the message names the file, key path and reason."""
+
+
+@dataclass(frozen=True)
+class FluidBlock:
+    min: tuple
+    max: tuple
+
+
+@dataclass(frozen=True)
+class Boundary:
+    lattice: str = "support"
+    fill: str = "exact"
+    body: str = "dbc"             # fluid-body boundary: "dbc" or "repulsive" (Monaghan-Kos)
+    body_lattice: str = "support"  # layers of body particles, as `lattice`
+    method: str = "dbc"           # boundary densities: "dbc" (continuity) or "mdbc" (ghost nodes)
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """A body: its shape (sph_engine/shapes.py) and how it starts. 2D mass and inertia are per
+    metre of depth."""
+    shape: Shape
+    center: tuple                 # initial CG [m]
+    density: float = 0.0          # [kg/m^3] (or mass)
+    mass: float = 0.0             # [kg]
+    velocity: tuple = ()          # initial CG velocity [m/s]
+    fixed: tuple = ()             # held degrees of freedom (2D: x, z, rotation)
+    added_mass: float = 0.0       # [kg], added-mass stabilisation of explicit coupling
+    inertia: tuple = ()           # (Ixx, Iyy, Izz) or 9 entries about the CG [kg m^2]
+                                  # (default: the uniform solid's; drop-test models are ballasted)
+    pitch: float = 0.0            # initial nose-up pitch [deg]
+    accelerometers: tuple = ()    # ((name, position in the shape's coordinates (3,)), ...)
+
+    @property
+    def size(self) -> tuple:
+        """The shape's bounding-box extents [m]."""
+        return self.shape.extents
+
+    @property
+    def body_mass(self) -> float:
+        return self.mass if self.mass > 0 else self.density * self.volume
+
+    @property
+    def volume(self) -> float:
+        return self.shape.volume
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    end: float = 1.0
+    output_every: float = 0.01
+
+
+@dataclass(frozen=True)
+class RotorConfig:
+    """A rotor acting on the (first) body: a model (built-in name, entry-point name or
+    module:Class), its parameters, and the hub offset from the CG in body axes [m]."""
+    model: str = "constant-fraction"
+    params: tuple = ()          # ((name, value), ...), validated by the model itself
+    hub: tuple = (0.0, 0.0, 0.0)
+
+    @property
+    def param_dict(self) -> dict:
+        return dict(self.params)
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    description: str
+    tank_size: tuple
+    fluid: tuple
+    boundary: Boundary
+    sph: SPHOptions
+    time: TimeConfig
+    domain_top: float  # [m] the domain extends from below the floor to this height
+    source: str = ""
+    bodies: tuple = ()
+    rotor: Optional["RotorConfig"] = None
+
+    @property
+    def dim(self) -> int:
+        return len(self.tank_size)
+
+    @property
+    def wall_layers(self) -> int:
+        return wall_layers(self.boundary.lattice, self.sph)
+
+    def domain(self):
+        """(lo, hi) of the box the particles must stay in: the walls plus one dp, up to domain_top."""
+        pad = (self.wall_layers + 1) * self.sph.dp
+        lo = [-pad] * self.dim
+        hi = [s + pad for s in self.tank_size]
+        hi[-1] = self.domain_top
+        return lo, hi
+
+    def particle_estimate(self) -> int:
+        return count_estimate(self.tank_size, [(b.min, b.max) for b in self.fluid],
+                              self.sph.dp, self.wall_layers)
+
+    def cell_estimate(self) -> int:
+        """Cells of the neighbour grid over the domain (they cost memory in sparse scenes)."""
+        lo, hi = self.domain()
+        side = support_factor(self.sph.kernel_id) * self.sph.h / self.sph.reach
+        return math.prod(math.ceil((b - a) / side) + 1 for a, b in zip(lo, hi))
+
+
+def wall_layers(lattice: str, sph: SPHOptions) -> int:
+    if lattice == "single":
+        return 1
+    if lattice == "double":
+        return 2
+    return int(math.ceil(support_factor(sph.kernel_id) * sph.h / sph.dp - 1e-9))
+
+

@@ -1,0 +1,338 @@
+"""Scene files: TOML -> the typed, frozen configs of model.py, validated before any work starts.
+Every error names the file, the key path and the reason. `load_scene` takes a built-in name or a
+path; `--set TABLE.KEY=VALUE` overrides go through the same checks."""
+import dataclasses
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Optional
+
+from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, KERNELS,
+                                NEIGHBOURS, VISCOSITY, SPHOptions)
+from sph_engine.particles import FILLS
+from sph_engine.shapes import SHAPES, ShapeError
+
+from .model import (DOFS, LATTICES, BodyConfig, Boundary, FluidBlock, RotorConfig, Scene,
+                    SceneError, TimeConfig)
+
+BYTES_PER_PARTICLE = {2: 260, 3: 330}  # measured peak of the solver's arrays, with headroom
+BYTES_PER_CELL = 9  # cell_start (int64) and the fluid flag (int8)
+SCENES_DIR = "scenes"  # built-in scenes, in this package
+
+
+# --- schema: key -> (type, choices or None); the key path names errors -------------------
+_SPH_KEYS = {
+    "dp": (float, None), "kernel": (str, tuple(KERNELS)), "h_factor": (float, None),
+    "rho0": (float, None), "gamma": (float, None), "c0": (float, None),
+    "speed_max": (float, None), "continuity": (str, tuple(CONTINUITY)),
+    "density_diffusion": (str, tuple(DIFFUSION)), "delta": (float, None),
+    "viscosity": (str, tuple(VISCOSITY)), "alpha": (float, None), "nu": (float, None),
+    "xsph": (float, None), "neighbours": (str, tuple(NEIGHBOURS)), "cfl": (float, None),
+    "dt_min": (float, None), "dt_fixed": (float, None),
+}
+_POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
+             "end", "output_every", "nu"}
+_NON_NEGATIVE = {"delta", "alpha", "xsph"}
+_TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
+             "domain_top", "body", "rotor"}
+
+
+def _err(src, path, msg):
+    return SceneError(f"{src}: {path}: {msg}")
+
+
+def _check_keys(src, path, table, known):
+    if not isinstance(table, dict):
+        raise _err(src, path, f"expected a table, got {type(table).__name__}")
+    for k in table:
+        if k not in known:
+            raise _err(src, f"{path}.{k}" if path else k,
+                       f"unknown key (known: {', '.join(sorted(known))})")
+
+
+def _scalar(src, path, value, typ, choices=None):
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _err(src, path, f"expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise _err(src, path, f"must be finite, got {value!r}")
+        key = path.rsplit(".", 1)[-1]
+        if key in _POSITIVE and value <= 0.0:
+            raise _err(src, path, f"must be positive, got {value!r}")
+        if key in _NON_NEGATIVE and value < 0.0:
+            raise _err(src, path, f"must be >= 0, got {value!r}")
+        return value
+    if not isinstance(value, str):
+        raise _err(src, path, f"expected a string, got {value!r}")
+    if choices is not None and value not in choices:
+        raise _err(src, path, f"{value!r} is not one of {', '.join(choices)}")
+    return value
+
+
+def _vector(src, path, value, dim=None):
+    if not isinstance(value, list) or not value:
+        raise _err(src, path, f"expected a list of numbers, got {value!r}")
+    out = tuple(_scalar(src, f"{path}[{i}]", v, float) for i, v in enumerate(value))
+    if dim is not None and len(out) != dim:
+        raise _err(src, path, f"expected {dim} entries (the tank is {dim}D), got {len(out)}")
+    return out
+
+
+def parse_scene(data: dict, src: str = "<scene>") -> Scene:
+    """Validate a parsed TOML dict and resolve defaults. Raises SceneError."""
+    _check_keys(src, "", data, _TOP_KEYS)
+    for req in ("tank", "fluid", "sph"):
+        if req not in data:
+            raise _err(src, req, "missing (required)")
+    _check_keys(src, "tank", data["tank"], {"size"})
+    if "size" not in data["tank"]:
+        raise _err(src, "tank.size", "missing (required)")
+    size = _vector(src, "tank.size", data["tank"]["size"])
+    dim = len(size)
+    if dim not in (2, 3):
+        raise _err(src, "tank.size", f"expected 2 or 3 entries, got {dim}")
+    for i, s in enumerate(size):
+        if s <= 0:
+            raise _err(src, f"tank.size[{i}]", f"must be positive, got {s}")
+
+    blocks = data["fluid"]
+    if not isinstance(blocks, list):
+        raise _err(src, "fluid", "expected an array of tables ([[fluid]])")
+    fluid = []
+    for i, b in enumerate(blocks):
+        path = f"fluid[{i}]"
+        _check_keys(src, path, b, {"min", "max"})
+        for k in ("min", "max"):
+            if k not in b:
+                raise _err(src, f"{path}.{k}", "missing (required)")
+        lo, hi = _vector(src, f"{path}.min", b["min"], dim), _vector(src, f"{path}.max", b["max"], dim)
+        for d in range(dim):
+            if not lo[d] < hi[d]:
+                raise _err(src, f"{path}", f"min[{d}] = {lo[d]} must be below max[{d}] = {hi[d]}")
+            if lo[d] < -1e-12 or hi[d] > size[d] + 1e-12:
+                raise _err(src, f"{path}", f"fluid outside the tank along axis {d}: "
+                           f"[{lo[d]}, {hi[d]}] not within [0, {size[d]}]")
+        fluid.append(FluidBlock(lo, hi))
+
+    bnd = data.get("boundary", {})
+    _check_keys(src, "boundary", bnd, {"lattice", "fill", "body", "body_lattice", "method"})
+    boundary = Boundary(
+        lattice=_scalar(src, "boundary.lattice", bnd.get("lattice", "support"), str, LATTICES),
+        fill=_scalar(src, "boundary.fill", bnd.get("fill", "exact"), str, FILLS),
+        body=_scalar(src, "boundary.body", bnd.get("body", "dbc"), str, tuple(k for k in BODY_BC if k != "none")),
+        body_lattice=_scalar(src, "boundary.body_lattice", bnd.get("body_lattice", "support"),
+                             str, LATTICES),
+        method=_scalar(src, "boundary.method", bnd.get("method", "dbc"), str, BOUNDARY_METHODS))
+    bodies = _parse_bodies(src, data.get("body", []), size)
+    rotor = _parse_rotor(src, data.get("rotor"), bool(bodies))
+
+    tm = data.get("time", {})
+    _check_keys(src, "time", tm, {"end", "output_every"})
+    time_cfg = TimeConfig(**{k: _scalar(src, f"time.{k}", v, float) for k, v in tm.items()})
+
+    g_default = [0.0] * (dim - 1) + [-9.81]
+    gravity = _vector(src, "gravity", data.get("gravity", g_default), dim)
+
+    sph_in = data["sph"]
+    _check_keys(src, "sph", sph_in, set(_SPH_KEYS))
+    if "dp" not in sph_in:
+        raise _err(src, "sph.dp", "missing (required)")
+    sph = {k: _scalar(src, f"sph.{k}", v, *_SPH_KEYS[k]) for k, v in sph_in.items()}
+    top = max((b.max[-1] for b in fluid), default=size[-1])
+    g_mag = math.sqrt(sum(x * x for x in gravity))
+    # default c0: 10x the largest expected speed, the free-fall speed from the highest fluid
+    speed_max = sph.pop("speed_max", math.sqrt(2.0 * g_mag * top) if g_mag > 0 else 1.0)
+    sph.setdefault("c0", 10.0 * speed_max)
+    if bodies:
+        sph.update(body_boundary=boundary.body, still_water_level=top, water_depth=top)
+    sph["boundary_method"] = boundary.method
+    try:
+        opts = SPHOptions(dim=dim, gravity=gravity, **sph)
+    except TypeError as e:  # pragma: no cover - the key check above catches these
+        raise _err(src, "sph", str(e)) from None
+
+    domain_top = _scalar(src, "domain_top", data.get("domain_top", 2.0 * size[-1]), float)
+    if domain_top < size[-1]:
+        raise _err(src, "domain_top", f"must be at least the tank height {size[-1]}")
+    scene = Scene(name=_scalar(src, "name", data.get("name", Path(src).stem), str),
+                  description=_scalar(src, "description", data.get("description", ""), str),
+                  tank_size=size, fluid=tuple(fluid), boundary=boundary, sph=opts,
+                  time=time_cfg, domain_top=domain_top, source=src, bodies=bodies, rotor=rotor)
+    check_memory(scene)
+    return scene
+
+
+def _parse_rotor(src, table, has_body):
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise _err(src, "rotor", "expected a table")
+    if not has_body:
+        raise _err(src, "rotor", "a rotor needs a [[body]] to act on")
+    table = dict(table)
+    model = _scalar(src, "rotor.model", table.pop("model", "constant-fraction"), str)
+    hub = _vector(src, "rotor.hub", table.pop("hub"), 3) if "hub" in table else (0.0, 0.0, 0.0)
+    cfg = RotorConfig(model=model, params=tuple(sorted(table.items())), hub=hub)
+    from rotor import RotorModelError, make_model
+    try:  # the model validates its own parameters; a weight is all it may need to start
+        make_model(model, cfg.param_dict)
+    except RotorModelError as e:
+        raise _err(src, "rotor", str(e)) from None
+    return cfg
+
+
+def _builtin_dir():
+    return resources.files("services.scene") / SCENES_DIR
+
+
+def _shape_value(src, path, kind, value, dim):
+    """A shape key's value, checked by the kind the shape declares (sph_engine/shapes.py)."""
+    if kind == "vector":
+        return _vector(src, path, value, dim)
+    if kind == "vector3":
+        return _vector(src, path, value, 3)
+    if kind == "positive":
+        v = _scalar(src, path, value, float)
+        if v <= 0:
+            raise _err(src, path, f"must be positive, got {v}")
+        return v
+    if kind == "points":
+        if not isinstance(value, list) or len(value) < 3:
+            raise _err(src, path, f"expected a list of at least 3 points, got {value!r}")
+        return tuple(_vector(src, f"{path}[{i}]", v, dim) for i, v in enumerate(value))
+    if kind == "units":
+        from sph_engine.mesh_particles import UNITS
+        return _scalar(src, path, value, str, tuple(UNITS))
+    v = _scalar(src, path, value, str)
+    if kind == "file":  # relative to the scene file (built-in scenes: to their folder)
+        f = Path(v)
+        if not f.is_absolute():
+            base = Path(src).parent if Path(src).is_file() else Path(str(_builtin_dir()))
+            f = base / f
+        return str(f)
+    return v
+
+
+def _parse_shape(src, path, b, dim):
+    name = _scalar(src, f"{path}.shape", b.get("shape", "box"), str, tuple(SHAPES))
+    cls = SHAPES[name]
+    for k in b:  # a key of another shape is named as such
+        owners = [n for n, c in SHAPES.items() if k in c.keys and k not in cls.keys]
+        if owners and k not in _BODY_KEYS:
+            raise _err(src, f"{path}.{k}", f"only for shape = {' or '.join(repr(o) for o in owners)}")
+    _check_keys(src, path, b, _BODY_KEYS | set(cls.keys))
+    values = {k: _shape_value(src, f"{path}.{k}", spec[0], b[k], dim)
+              for k, spec in cls.keys.items() if k in b}
+    try:
+        return cls.from_keys(dim, values)
+    except ShapeError as e:
+        raise _err(src, f"{path}.{e.key}", str(e)) from None
+
+
+_BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)}  # every shape takes these
+
+
+def _parse_bodies(src, tables, tank_size) -> tuple:
+    if not isinstance(tables, list):
+        raise _err(src, "body", "expected an array of tables ([[body]])")
+    dim = len(tank_size)
+    out = []
+    for i, b in enumerate(tables):
+        path = f"body[{i}]"
+        if not isinstance(b, dict):
+            raise _err(src, path, f"expected a table, got {type(b).__name__}")
+        shape = _parse_shape(src, path, b, dim)
+        if "center" not in b:
+            raise _err(src, f"{path}.center", "missing (required)")
+        center = _vector(src, f"{path}.center", b["center"], dim)
+        lo, hi = shape.bounds
+        for d in range(dim):
+            if center[d] + lo[d] < 0 or center[d] + hi[d] > (tank_size[d] if d < dim - 1 else math.inf):
+                raise _err(src, path, f"the body does not fit in the tank along axis {d}")
+        density = _scalar(src, f"{path}.density", b.get("density", 0.0), float)
+        mass = _scalar(src, f"{path}.mass", b.get("mass", 0.0), float)
+        if (density > 0) == (mass > 0):
+            raise _err(src, path, "give exactly one of density or mass, positive")
+        fixed = b.get("fixed", [])
+        if not isinstance(fixed, list) or any(f not in DOFS[dim] for f in fixed):
+            raise _err(src, f"{path}.fixed", f"expected a list of {', '.join(DOFS[dim])}, got {fixed!r}")
+        vel = _vector(src, f"{path}.velocity", b["velocity"], dim) if "velocity" in b else (0.0,) * dim
+        added = _scalar(src, f"{path}.added_mass", b.get("added_mass", 0.0), float)
+        if added < 0:
+            raise _err(src, f"{path}.added_mass", f"must be >= 0, got {added}")
+        pitch = b.get("pitch", 0.0)
+        if isinstance(pitch, bool) or not isinstance(pitch, (int, float)):
+            raise _err(src, f"{path}.pitch", f"expected a number of degrees, got {pitch!r}")
+        inertia = ()
+        if "inertia" in b:
+            inertia = _vector(src, f"{path}.inertia", b["inertia"])
+            if len(inertia) not in (3, 9):
+                raise _err(src, f"{path}.inertia", f"expected 3 (principal) or 9 entries, got {len(inertia)}")
+        acc = []
+        accs = b.get("accelerometers", [])
+        if not isinstance(accs, list):
+            raise _err(src, f"{path}.accelerometers", "expected a list of {name, position} tables")
+        for j, a in enumerate(accs):
+            _check_keys(src, f"{path}.accelerometers[{j}]", a, {"name", "position"})
+            if "position" not in a:
+                raise _err(src, f"{path}.accelerometers[{j}].position", "missing (required)")
+            acc.append((_scalar(src, f"{path}.accelerometers[{j}].name", a.get("name", f"acc{j}"), str),
+                        _vector(src, f"{path}.accelerometers[{j}].position", a["position"], 3)))
+        cfg = BodyConfig(shape=shape, center=center, density=density, mass=mass, velocity=vel,
+                         fixed=tuple(fixed), added_mass=added, inertia=inertia,
+                         pitch=float(pitch), accelerometers=tuple(acc))
+        try:  # the mass properties exist (a bad inertia is named now, not in a service)
+            shape.mass_properties(cfg.body_mass, inertia or None)
+        except ShapeError as e:
+            raise _err(src, f"{path}.{e.key}", str(e)) from None
+        out.append(cfg)
+    return tuple(out)
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new run (psutil: MemAvailable on Linux, the equivalent
+    elsewhere)."""
+    import psutil
+    return int(psutil.virtual_memory().available)
+
+
+def check_memory(scene: Scene) -> None:
+    n, cells = scene.particle_estimate(), scene.cell_estimate()
+    need = n * BYTES_PER_PARTICLE[scene.dim] + cells * BYTES_PER_CELL
+    have = available_memory()
+    if need > 0.8 * have:
+        raise SceneError(
+            f"{scene.source}: sph.dp: dp = {scene.sph.dp} m gives about {n:,} particles and "
+            f"{cells:,} neighbour cells, needing ~{need / 2**30:.1f} GiB; only "
+            f"{have / 2**30:.1f} GiB is available. Use a larger dp.")
+
+
+def builtin_scenes() -> dict:
+    """name -> path of the scenes shipped in the package."""
+    root = _builtin_dir()
+    return {Path(str(p)).stem: Path(str(p)) for p in root.iterdir() if str(p).endswith(".toml")}
+
+
+def load_scene(name_or_path: str, overrides: Optional[dict] = None) -> Scene:
+    """A built-in scene by name, or a TOML file by path. `overrides` maps "table.key" to a value
+    (e.g. {"sph.dp": 0.01}) and is validated like the file."""
+    builtin = builtin_scenes()
+    path = builtin.get(name_or_path) or Path(name_or_path)
+    if not path.is_file():
+        raise SceneError(f"{name_or_path}: no such scene file or built-in scene "
+                         f"(built-in: {', '.join(sorted(builtin))})")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: not valid TOML: {e}") from None
+    for key, value in (overrides or {}).items():
+        table, _, leaf = key.rpartition(".")
+        target = data
+        for part in filter(None, table.split(".")):
+            target = target.setdefault(part, {})
+        target[leaf] = value
+    return parse_scene(data, str(path) if name_or_path not in builtin else name_or_path)
+
+

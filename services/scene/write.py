@@ -1,0 +1,59 @@
+"""The resolved scene back to TOML (tomli-w): `ditch scene show`, and the scene recorded in every
+log's metadata. Loading the text again gives the same scene."""
+import dataclasses
+
+import tomli_w
+
+from .model import BodyConfig, Scene
+
+_DERIVED_SPH = ("dim", "gravity", "rho_bounds", "body_boundary", "still_water_level", "water_depth",
+                "reach", "boundary_method")  # set from other tables, not [sph] keys
+
+
+def scene_to_dict(scene: Scene) -> dict:
+    """The resolved scene as plain TOML-able data; loading it again gives the same scene."""
+    sph = {k: v for k, v in dataclasses.asdict(scene.sph).items()
+           if v is not None and k not in _DERIVED_SPH}
+    out = {
+        "name": scene.name, "description": scene.description,
+        "gravity": list(scene.sph.gravity), "domain_top": scene.domain_top,
+        "tank": {"size": list(scene.tank_size)},
+        "boundary": dataclasses.asdict(scene.boundary),
+        "sph": sph,
+        "time": dataclasses.asdict(scene.time),
+        "fluid": [{"min": list(b.min), "max": list(b.max)} for b in scene.fluid],
+    }
+    if scene.rotor:
+        out["rotor"] = {"model": scene.rotor.model, "hub": list(scene.rotor.hub)} | scene.rotor.param_dict
+    if scene.bodies:
+        out["body"] = [body_dict(b) for b in scene.bodies]
+    return out
+
+
+def _plain(v):
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    return v
+
+
+def body_dict(b: BodyConfig) -> dict:
+    """A body's scene keys: its shape's, then the common ones that differ from the defaults."""
+    out = {"shape": b.shape.name} | {k: _plain(v) for k, v in b.shape.to_keys().items()}
+    for f in dataclasses.fields(b):
+        v = getattr(b, f.name)
+        if f.name == "shape" or v == f.default:
+            continue
+        if f.name == "accelerometers":
+            v = [{"name": n, "position": list(p)} for n, p in v]
+        out[f.name] = _plain(v)
+    return out
+
+
+def describe(scene: Scene) -> str:
+    """What the scene resolves to, as TOML comment lines."""
+    return (f"# resolved: {scene.dim}D, h = {scene.sph.h:.6g} m, {scene.wall_layers} wall "
+            f"layers, ~{scene.particle_estimate():,} particles\n")
+
+
+def to_toml(data: dict) -> str:
+    return tomli_w.dumps(data)

@@ -1,0 +1,61 @@
+"""The fluid solver's options and the names a scene may use for each choice. No numba here:
+scenes are parsed (and the body and rotor services run) without loading the engine.
+
+Each table maps a scene name to the compile-time id the interaction loop closes over
+(interaction.Scheme), so a choice that is off is absent from the machine code.
+"""
+from dataclasses import dataclass
+from typing import Optional
+
+GAUSSIAN, QUADRATIC, CUBIC, WENDLAND = 0, 1, 2, 3
+KERNELS = {"gaussian": GAUSSIAN, "quadratic": QUADRATIC, "cubic": CUBIC, "wendland": WENDLAND}
+CONTINUITY = {"mass": 0, "volume": 1}  # paper eq. 17, eq. 19
+DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
+VISCOSITY = {"artificial": 0, "laminar": 1}
+NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
+BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
+BOUNDARY_METHODS = ("dbc", "mdbc")  # boundary densities by continuity, or from ghost nodes
+
+
+def support_factor(kernel: int) -> float:
+    """Support radius over h. The Gaussian is truncated at 3h (its tail beyond carries < 5e-4)."""
+    return 3.0 if kernel == GAUSSIAN else 2.0
+
+
+@dataclass(frozen=True)
+class SPHOptions:
+    """Numerical options of the fluid solver (SI units). Kernels receive numbers, never this."""
+    dim: int
+    dp: float                       # particle spacing [m]
+    c0: float                       # reference speed of sound [m/s]
+    kernel: str = "wendland"
+    h_factor: float = 1.3           # h = h_factor * dp
+    rho0: float = 1000.0            # [kg/m^3]
+    gamma: float = 7.0              # Tait exponent, paper eq. 36
+    continuity: str = "mass"        # "mass" (eq. 17) or "volume" (eq. 19)
+    density_diffusion: str = "fourtakas"  # "none", "molteni", "fourtakas"
+    delta: float = 0.1              # delta-SPH coefficient
+    viscosity: str = "artificial"   # "artificial" (eq. 30) or "laminar" (eqs. 31-32)
+    alpha: float = 0.01             # Monaghan artificial viscosity coefficient
+    nu: float = 1.0e-6              # kinematic viscosity for "laminar" [m^2/s]
+    xsph: float = 0.0               # XSPH epsilon, eq. 38; 0 = off
+    neighbours: str = "cell-list"   # "cell-list" or "all-pairs" (reference)
+    reach: int = 2                  # cell-list cells per kernel support: cells of side
+                                    # support / 2 cut the pairs tested by ~1/3 (2D) to 2/5 (3D)
+    cfl: float = 0.2
+    dt_min: Optional[float] = None  # floor [s]; default 1e-3 of the initial acoustic step
+    dt_fixed: Optional[float] = None  # force a constant dt [s] (stress tests)
+    gravity: tuple = (0.0, -9.81)   # [m/s^2], dim entries
+    rho_bounds: tuple = (0.5, 2.0)  # stability guard, in units of rho0
+    body_boundary: str = "none"     # "none" (no bodies), "dbc" or "repulsive"
+    boundary_method: str = "dbc"    # boundary densities: "dbc" (continuity) or "mdbc" (ghosts)
+    still_water_level: float = 0.0  # [m] vertical coordinate, for the repulsive boundary
+    water_depth: float = 1.0        # [m]
+
+    @property
+    def h(self) -> float:
+        return self.h_factor * self.dp
+
+    @property
+    def kernel_id(self) -> int:
+        return KERNELS[self.kernel]
