@@ -10,8 +10,17 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from typing import NamedTuple
+
 from .eos import tait_pressure
 from .kinds import FLUID
+
+
+class State(NamedTuple):
+    """Positions, velocities (dim, N) and densities (N,): the half-step state."""
+    pos: np.ndarray
+    vel: np.ndarray
+    rho: np.ndarray
 
 
 @njit(parallel=True, cache=True)
@@ -63,9 +72,24 @@ def time_step(h, cfl, c_max, a2max, v2max, mumax, nu=0.0):
     return cfl * limits[name], name
 
 
+def predictor(p, rates, half_state: State, gravity, rho0, dt) -> None:
+    """Symplectic predictor: half step from n to n+1/2. p: Particles at n; rates: PairRates at
+    n; writes half_state. (The compiled kernel takes the arrays one by one: see
+    interaction.make_interaction on numba and tuples of arrays in parallel loops.)"""
+    predictor_kernel(p.pos, p.vel, p.rho, rates.acc, rates.drho, rates.xsph, p.kind, gravity,
+                     rho0, dt, *half_state)
+
+
+def corrector(p, rates, rho_h, gravity, rho0, dt) -> None:
+    """Symplectic corrector, in place on p (Particles): v, rho, x from n to n+1 with the n+1/2
+    rates (PairRates) and densities rho_h."""
+    corrector_kernel(p.pos, p.vel, p.rho, rates.acc, rates.drho, rates.xsph, rho_h, p.kind,
+                     gravity, rho0, dt)
+
+
 @njit(parallel=True, cache=True)
-def predictor(pos, vel, rho, acc, drho, xsph, kind, gravity, rho0, dt, pos_h, vel_h, rho_h):
-    """Symplectic predictor: half step from n to n+1/2."""
+def predictor_kernel(pos, vel, rho, acc, drho, xsph, kind, gravity, rho0, dt, pos_h, vel_h,
+                     rho_h):
     dim, n = pos.shape
     half = 0.5 * dt
     use_xsph = xsph.shape[1] == n
@@ -85,9 +109,8 @@ def predictor(pos, vel, rho, acc, drho, xsph, kind, gravity, rho0, dt, pos_h, ve
 
 
 @njit(parallel=True, cache=True)
-def corrector(pos, vel, rho, acc, drho, xsph, rho_h, kind, gravity, rho0, dt):
-    """Symplectic corrector, in place: v, rho, x from n to n+1 with the n+1/2 rates.
-    rho^{n+1} = rho^n (2 - eps)/(2 + eps), eps = -(drho/rho)^{n+1/2} dt (DualSPHysics)."""
+def corrector_kernel(pos, vel, rho, acc, drho, xsph, rho_h, kind, gravity, rho0, dt):
+    """rho^{n+1} = rho^n (2 - eps)/(2 + eps), eps = -(drho/rho)^{n+1/2} dt (DualSPHysics)."""
     dim, n = pos.shape
     use_xsph = xsph.shape[1] == n
     for i in prange(n):

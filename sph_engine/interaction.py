@@ -35,6 +35,36 @@ P_H, P_INV_H, P_ALPHA_K, P_SUPPORT2, P_ETA2, P_C0, P_RHO0, P_VISC, P_DELTA_H_C0,
 N_PRM = 17
 
 
+class PairFields(NamedTuple):
+    """What the pair loop reads, at the state it is evaluated at: pos, vel (dim, N), rho, mass,
+    kind, P/rho^2 (N,), and the body particles' world normals (dim, N or 0)."""
+    pos: np.ndarray
+    vel: np.ndarray
+    rho: np.ndarray
+    mass: np.ndarray
+    kind: np.ndarray
+    p_rho2: np.ndarray
+    normals: np.ndarray
+
+
+class CellList(NamedTuple):
+    """The neighbour cells of particles sorted by cell: each particle's cell (N,), the first
+    particle of every cell (ncells + 1,), the cells holding fluid (ncells,), cells per axis (3,)."""
+    cell: np.ndarray
+    cell_start: np.ndarray
+    cell_fluid: np.ndarray
+    ncell: np.ndarray
+
+
+class PairRates(NamedTuple):
+    """What the pair loop writes: acc (dim, N) [m/s^2, without gravity], drho (N,), XSPH
+    velocity correction (dim, N, or (dim, 0) when off), max viscous mu (N,) for the time step."""
+    acc: np.ndarray
+    drho: np.ndarray
+    xsph: np.ndarray
+    mu_max: np.ndarray
+
+
 class Scheme(NamedTuple):
     """Compile-time choices of the interaction loop (hashable; ids, not names)."""
     dim: int
@@ -96,9 +126,12 @@ def make_interaction(scheme: Scheme):
     SPAN = 2 * R + 1
     NRANGE = 1 if ALL_PAIRS else SPAN ** (DIM - 1)
 
+    # The compiled loop takes the arrays one by one: numba's parallel loops lose writes to
+    # arrays reached through a (named) tuple argument (numba issues #5872 and #7135, still
+    # so in 0.68: drho and mu_max stayed zero here), so the named tuples stop at `interact`.
     @njit(parallel=True, cache=True)
-    def interact(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, cell_fluid, ncell, prm,
-                 normals, acc, drho, xsph, mu_max):
+    def pair_loop(pos, vel, rho, mass, kind, p_rho2, normals, cell, cell_start, cell_fluid,
+                  ncell, prm, acc, drho, xsph, mu_max):
         n = rho.size
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
         support2, eta2, c0, rho0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0], prm[P_RHO0]
@@ -229,4 +262,9 @@ def make_interaction(scheme: Scheme):
                 if DIM == 3:
                     xsph[2, i] = s2
 
+    def interact(fields: PairFields, cells: CellList, prm, out: PairRates) -> None:
+        """Pair sums of every particle: fields, cells, prm (the P_* floats) -> out, in place."""
+        pair_loop(*fields, *cells, prm, *out)
+
+    interact.pair_loop = pair_loop  # the compiled loop itself (inspection, tests)
     return interact

@@ -56,6 +56,29 @@ class SPHOptions:
     def h(self) -> float:
         return self.h_factor * self.dp
 
+    # What the solver asks of a choice goes through these, so no module outside the term, its
+    # option and its test reaches for an option's name.
+    @property
+    def ghost_boundary(self) -> bool:
+        """Boundary densities from ghost nodes (mDBC, English et al. 2022), not continuity."""
+        return self.boundary_method == "mdbc"
+
+    @property
+    def viscosity_coefficient(self) -> float:
+        """The float the viscosity term takes: nu [m^2/s] (laminar) or alpha (artificial)."""
+        return self.nu if self.viscosity == "laminar" else self.alpha
+
+    @property
+    def laminar_nu(self) -> float:
+        """nu for the viscous time-step limit; 0 when the viscosity is not laminar."""
+        return self.nu if self.viscosity == "laminar" else 0.0
+
+    @property
+    def body_particles_carry_pressure(self) -> bool:
+        """DBC body particles take the fluid pressure at the wall (skin pressures); the repulsive
+        boundary's do not."""
+        return self.body_boundary == "dbc"
+
     @property
     def kernel_id(self) -> int:
         return KERNELS[self.kernel]

@@ -14,10 +14,11 @@ import numpy as np
 
 from . import kernels
 from .eos import tait_b
-from .integrator import corrector, count_bad, predictor, pressure_pass, step_limits, time_step
+from .integrator import (State, corrector, count_bad, predictor, pressure_pass, step_limits,
+                         time_step)
 from .bodies import body_wrench, place_body
 from .diagnostics import surface_near
-from .interaction import Scheme, make_interaction, make_prm
+from .interaction import CellList, PairFields, PairRates, Scheme, make_interaction, make_prm
 from .kinds import FLUID, kind_name
 from .neighbours import (Grid, cell_index, counting_sort, gather, gather_rows, make_grid,
                          mark_fluid_cells)
@@ -33,7 +34,7 @@ def scheme_of(opts: SPHOptions) -> Scheme:
                   diffusion=DIFFUSION[opts.density_diffusion],
                   viscosity=VISCOSITY[opts.viscosity], xsph=opts.xsph > 0.0,
                   neighbours=NEIGHBOURS[opts.neighbours], body_bc=BODY_BC[opts.body_boundary],
-                  reach=opts.reach, mdbc=opts.boundary_method == "mdbc")
+                  reach=opts.reach, mdbc=opts.ghost_boundary)
 
 
 class StabilityError(RuntimeError):
@@ -114,7 +115,7 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
     if dim != opts.dim or len(opts.gravity) != dim:
         raise ValueError(f"particles are {dim}D but options say dim={opts.dim}, "
                          f"gravity={opts.gravity}")
-    mdbc = opts.boundary_method == "mdbc"
+    mdbc = opts.ghost_boundary
     if mdbc and boundary_geometry is None:
         raise ValueError("boundary_method = 'mdbc' needs boundary_geometry (normals, depth)")
     kid = opts.kernel_id
@@ -131,7 +132,7 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         normals=np.zeros((dim, n if bodies else 0)))
     if bool(bodies) != (opts.body_boundary != "none"):
         raise ValueError(f"{len(bodies)} bodies but body_boundary = {opts.body_boundary!r}")
-    visc = opts.nu if opts.viscosity == "laminar" else opts.alpha
+    visc = opts.viscosity_coefficient
     prm = make_prm(opts.h, kernels.normalisation(kid, dim, opts.h), support, opts.c0,
                    opts.rho0, opts.gamma, visc, opts.delta, opts.xsph, opts.gravity, opts.dp,
                    opts.still_water_level, opts.water_depth)
@@ -204,6 +205,10 @@ def couple_bodies(run: Run, dt: float) -> None:
         b.advance(wrench, dt, run.t)
 
 
+def rates(w: Work) -> PairRates:
+    return PairRates(w.acc, w.drho, w.xsph, w.mu_max)
+
+
 def forces(run: Run, pos, vel, rho) -> float:
     """EOS then the interaction loop at (pos, vel, rho); returns the max sound speed."""
     o, w, p, g = run.opts, run.work, run.p, run.grid
@@ -212,8 +217,8 @@ def forces(run: Run, pos, vel, rho) -> float:
         run.boundary_density(pos, rho, p.mass, p.kind, p.pid, w.normals, normal_pid, depth_pid,
                              w.cell_start, g.origin, 1.0 / g.cell, g.ncell, run.prm)
     rmax = pressure_pass(rho, o.rho0, run.b, o.gamma, w.p_rho2)
-    run.interact(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.cell, w.cell_start, w.cell_fluid,
-                 g.ncell, run.prm, w.normals, w.acc, w.drho, w.xsph, w.mu_max)
+    run.interact(PairFields(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.normals),
+                 CellList(w.cell, w.cell_start, w.cell_fluid, g.ncell), run.prm, rates(w))
     return o.c0 * (rmax / o.rho0) ** (0.5 * (o.gamma - 1.0))
 
 
@@ -228,7 +233,7 @@ def step(run: Run) -> float:
     c_max = forces(run, p.pos, p.vel, p.rho)
     a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)
     dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu,
-                                 o.nu if o.viscosity == "laminar" else 0.0)
+                                 o.laminar_nu)
     run.dt_cfl = dt
     if o.dt_fixed is not None:
         dt, run.dt_limit = o.dt_fixed, "fixed"
@@ -240,11 +245,9 @@ def step(run: Run) -> float:
                 f"{math.sqrt(a2):.3g} m/s^2, max |v| = {math.sqrt(v2):.3g} m/s). Likely cause: "
                 f"particles colliding or a wall being penetrated; try a smaller cfl, more wall "
                 f"layers or a larger c0.")
-    predictor(p.pos, p.vel, p.rho, w.acc, w.drho, w.xsph, p.kind, run.gravity, o.rho0, dt,
-              w.pos_h, w.vel_h, w.rho_h)
+    predictor(p, rates(w), State(w.pos_h, w.vel_h, w.rho_h), run.gravity, o.rho0, dt)
     forces(run, w.pos_h, w.vel_h, w.rho_h)
-    corrector(p.pos, p.vel, p.rho, w.acc, w.drho, w.xsph, w.rho_h, p.kind, run.gravity,
-              o.rho0, dt)
+    corrector(p, rates(w), w.rho_h, run.gravity, o.rho0, dt)
     if run.bodies:
         couple_bodies(run, dt)  # loads at n+1/2 -> body pose at n+1
         place_bodies(run)

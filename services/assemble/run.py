@@ -82,7 +82,7 @@ def build_run(scene: Scene, link_factory=None) -> Run:
     # fluid may not go more than dp/2 into a wall or the floor (the wall surface is the tank's)
     f_lo = [-0.5 * o.dp] * scene.dim
     f_hi = [s + 0.5 * o.dp for s in scene.tank_size[:-1]] + [hi[-1]]
-    ghosts = boundary_geometry(scene, p, links) if o.boundary_method == "mdbc" else None
+    ghosts = boundary_geometry(scene, p, links) if o.ghost_boundary else None
     return prepare(p, o, lo, hi, bodies=links, fluid_box=(f_lo, f_hi), boundary_geometry=ghosts)
 
 

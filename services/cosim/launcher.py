@@ -1,8 +1,14 @@
 """The launcher: owns a run. Starts only the processes the scene needs, hosts the Zenoh router
 they connect to (loopback, free port), starts the run when every service is alive, shows
 progress, and aborts the whole run within seconds when a service dies or misses a step deadline,
-naming it. Children die with the launcher (they set PR_SET_PDEATHSIG first thing, services/cosim/worker.py), so
-no orphan is left.
+naming it. Children die with the launcher (they set PR_SET_PDEATHSIG first thing,
+services/cosim/worker.py), so no orphan is left.
+
+    launch()            the run: scene, router, Stack of processes, start barrier, supervision
+    Stack               spawn / tail / exited / stop_all of the service processes
+    Monitor             what the launcher hears (liveliness, steps, progress)
+    wait_for_services   the start barrier
+    supervise           deadlines, vanished or failed services, the end
 """
 import json
 import os
@@ -108,6 +114,171 @@ class Monitor:
         return "body"
 
 
+class Stack:
+    """The service processes of one run: spawn them, read their logs' tails, see who exited,
+    and stop them all (the recorder last, so it hears every other message)."""
+
+    def __init__(self, run_dir: Path, comps: list, base: dict, recorder_extra: dict, control):
+        self.run_dir, self.comps, self.base = run_dir, comps, base
+        self.recorder_extra, self.control = recorder_extra, control
+        self.procs = {}
+
+    def spawn(self, comp: str) -> None:
+        cfg = dict(self.base, **self.recorder_extra) if comp == "recorder" else self.base
+        errf = open(self.run_dir / f"{comp}.log", "w")
+        # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
+        # a small machine that spin starves the body process the SPH is waiting for
+        env = dict(os.environ)
+        env.setdefault("GOMP_SPINCOUNT", "20000")
+        self.procs[comp] = (subprocess.Popen(
+            [sys.executable, "-m", "services.cosim.worker", comp, json.dumps(cfg)],
+            stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(), env=env), errf)
+
+    def start(self) -> None:
+        for comp in self.comps:  # recorder first: it must hear everything
+            self.spawn(comp)
+        (self.run_dir / "pids.json").write_text(
+            json.dumps({c: p.pid for c, (p, _) in self.procs.items()}))
+
+    def tail(self, comp: str, n: int = 5) -> str:
+        try:
+            lines = (self.run_dir / f"{comp}.log").read_text().strip().splitlines()
+            return " | ".join(lines[-n:])
+        except OSError:
+            return ""
+
+    def exited(self):
+        """(component, exit code) of the first service that has exited, else None."""
+        for comp, (p, _) in self.procs.items():
+            if p.poll() is not None:
+                return comp, p.returncode
+        return None
+
+    def stop_all(self, command: str, reason: str) -> None:
+        self.control.put(schemas.encode(schemas.RunControl(command=command, reason=reason,
+                                                           run_id=self.base["run_id"])))
+        deadline = time.monotonic() + (STOP_GRACE_S if command == "stop" else 2.0)
+        for comp in [c for c in self.comps if c != "recorder"] + ["recorder"]:
+            p, _ = self.procs.get(comp, (None, None))
+            if p is None:
+                continue
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                if comp == "recorder":  # SIGTERM first: it may still finish the log
+                    p.send_signal(signal.SIGTERM)
+                    try:
+                        p.wait(timeout=2.0)
+                        continue
+                    except subprocess.TimeoutExpired:
+                        pass
+                p.kill()
+                p.wait()
+        self.close_files()
+
+    def kill_leftovers(self) -> None:
+        for p, _ in self.procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        self.close_files()
+
+    def close_files(self) -> None:
+        for _, f in self.procs.values():
+            if not f.closed:
+                f.close()
+
+
+class RunFailed(Exception):
+    """A service failed: `component` names it, the message says how."""
+
+    def __init__(self, component: str, message: str, unstable: bool = False):
+        super().__init__(message)
+        self.component, self.unstable = component, unstable
+
+
+def wait_for_services(stack: Stack, mon: Monitor, timeout_s: float = 120.0) -> None:
+    """The start barrier: every service's liveliness token seen (they declare it after their
+    subscriptions, which the router then knows). Raises RunFailed naming who did not come."""
+    alive = set()
+    t0 = time.monotonic()
+    while alive != set(stack.comps):
+        gone = stack.exited()
+        if gone is not None:
+            comp, code = gone
+            raise RunFailed(comp, f"service '{comp}' exited with code {code} before the start: "
+                                  f"{stack.tail(comp)}")
+        if time.monotonic() - t0 > timeout_s:
+            missing = ", ".join(sorted(set(stack.comps) - alive))
+            raise RunFailed(missing, f"service(s) {missing} did not come up within {timeout_s:g} s")
+        try:
+            kind, comp = mon.events.get(timeout=0.1)
+            if kind == "alive":
+                alive.add(comp)
+        except queue.Empty:
+            pass
+
+
+def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_s: float,
+              bar=None) -> None:
+    """Watch the run until the SPH service says it is done; raises RunFailed when a service
+    vanishes or exits, the fluid solve stops, or no step arrives within the deadline (the
+    first step may take longer: numba compiles or loads its cache)."""
+    comps = stack.comps
+    mon.activity = time.monotonic()
+    started_stepping = False
+    while True:
+        try:
+            kind, what = mon.events.get(timeout=0.1)
+        except queue.Empty:
+            kind, what = None, None
+        if kind == "gone" and what in comps:
+            p = stack.procs[what][0]
+            time.sleep(0.05)
+            code = p.poll()
+            raise RunFailed(what, f"service '{what}' vanished at step {max(mon.last.values())}"
+                            + (f" (exit code {code}): {stack.tail(what)}" if code is not None
+                               else " (liveliness lost)"))
+        if kind == "done":
+            if what.startswith(("error", "unstable")):
+                raise RunFailed("sph", f"service 'sph' stopped: {what}",
+                                unstable=what.startswith("unstable"))
+            return
+        gone = stack.exited()
+        if gone is not None:
+            comp, code = gone
+            raise RunFailed(comp, f"service '{comp}' exited with code {code} at step "
+                                  f"{max(mon.last.values())}: {stack.tail(comp)}")
+        with mon.lock:
+            idle = time.monotonic() - mon.activity
+            prog = mon.progress
+            started_stepping = started_stepping or mon.last["state"] >= 1 or (
+                prog is not None and prog.step >= 1)
+        limit = deadline_s if started_stepping else first_step_timeout_s
+        if idle > limit:
+            who = mon.waiting_on(comps)
+            raise RunFailed(who, f"service '{who}' missed the step deadline ({limit:g} s without "
+                                 f"progress) at step {max(mon.last.values())}")
+        if bar is not None and prog is not None:
+            bar(SimpleNamespace(t=prog.sim_time, step=prog.step))
+
+
+def run_metadata(scene: Scene, run_id: str) -> dict:
+    """What the recorder writes into the log's metadata: the resolved scene and provenance."""
+    return {"scene": to_toml(scene_to_dict(scene)), "run_id": run_id, "git_commit": git_commit(),
+            "schema_version": schemas.SCHEMA_VERSION,
+            **{f"version.{k}": v for k, v in versions().items()}}
+
+
+def router_config(router: str):
+    """(zenoh config of the launcher, endpoint the services connect to): the launcher hosts a
+    router on a free loopback port, or joins the user's router."""
+    if router:
+        return transport.config(router=router), router
+    port = transport.free_port()
+    return transport.config(listen=[transport.endpoint(port)], mode="router"), transport.endpoint(port)
+
+
 def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: float = 10.0,
            first_step_timeout_s: float = 300.0, router: str = "", stream=sys.stderr,
            quiet: bool = False) -> RunResult:
@@ -122,140 +293,27 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=stream, flush=True))
     say(f"run {run_id}: scene {scene.name}; processes: {', '.join(comps)}; log {log}")
 
-    port = transport.free_port()
-    if router:
-        conf = transport.config(router=router)
-        connect = router
-    else:
-        conf = transport.config(listen=[transport.endpoint(port)], mode="router")
-        connect = transport.endpoint(port)
+    conf, connect = router_config(router)
     session = zenoh.open(conf)
     mon = Monitor(session, run_id)
     control = keys.step_publisher(session, keys.key(run_id, "launcher", "control"))
-    epoch_ns = time.time_ns()
     base = {"run_id": run_id, "connect": "" if router else connect, "router": router,
             "scene": scene_name, "overrides": overrides, "deadline_s": deadline_s,
-            "first_step_timeout_s": first_step_timeout_s, "epoch_ns": epoch_ns,
+            "first_step_timeout_s": first_step_timeout_s, "epoch_ns": time.time_ns(),
             "parent_pid": os.getpid()}
-    metadata = {"scene": to_toml(scene_to_dict(scene)), "run_id": run_id,
-                "git_commit": git_commit(), "schema_version": schemas.SCHEMA_VERSION,
-                **{f"version.{k}": v for k, v in versions().items()}}
-    procs = {}
+    stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": run_metadata(scene, run_id)},
+                  control)
     t_start = time.monotonic()
     result = RunResult(ok=False, run_id=run_id, log=log, components=comps)
-
-    def spawn(comp):
-        cfg = dict(base, log=str(log), metadata=metadata) if comp == "recorder" else base
-        errf = open(run_dir / f"{comp}.log", "w")
-        # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
-        # a small machine that spin starves the body process the SPH is waiting for
-        env = dict(os.environ)
-        env.setdefault("GOMP_SPINCOUNT", "20000")
-        procs[comp] = (subprocess.Popen([sys.executable, "-m", "services.cosim.worker", comp, json.dumps(cfg)],
-                                        stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(),
-                                        env=env), errf)
-
-    def tail(comp, n=5):
-        try:
-            lines = (run_dir / f"{comp}.log").read_text().strip().splitlines()
-            return " | ".join(lines[-n:])
-        except OSError:
-            return ""
-
-    def stop_all(command, reason):
-        control.put(schemas.encode(schemas.RunControl(command=command, reason=reason, run_id=run_id)))
-        deadline = time.monotonic() + (STOP_GRACE_S if command == "stop" else 2.0)
-        # the recorder goes last, so it sees every other message
-        for comp in [c for c in comps if c != "recorder"] + ["recorder"]:
-            p, _ = procs.get(comp, (None, None))
-            if p is None:
-                continue
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                if comp == "recorder":
-                    p.send_signal(signal.SIGTERM)
-                    try:
-                        p.wait(timeout=2.0)
-                        continue
-                    except subprocess.TimeoutExpired:
-                        pass
-                p.kill()
-                p.wait()
-        for p, f in procs.values():
-            f.close()
-
-    def fail(comp, why):
-        result.failed, result.message = comp, why
-        with mon.lock:
-            result.last_step = max(mon.last.values())
-        say(f"\nditch: run aborted: {why}")
-        stop_all("abort", why)
-
     try:
-        for comp in comps:  # recorder first: it must hear everything
-            spawn(comp)
-        (run_dir / "pids.json").write_text(json.dumps({c: p.pid for c, (p, _) in procs.items()}))
-        alive = set()
-        t0 = time.monotonic()
-        while alive != set(comps):
-            for comp, (p, _) in procs.items():
-                if p.poll() is not None:
-                    fail(comp, f"service '{comp}' exited with code {p.returncode} before the start: {tail(comp)}")
-                    return result
-            if time.monotonic() - t0 > 120.0:
-                missing = ", ".join(sorted(set(comps) - alive))
-                fail(missing, f"service(s) {missing} did not come up within 120 s")
-                return result
-            try:
-                kind, comp = mon.events.get(timeout=0.1)
-                if kind == "alive":
-                    alive.add(comp)
-            except queue.Empty:
-                pass
+        stack.start()
+        wait_for_services(stack, mon)
         control.put(schemas.encode(schemas.RunControl(command="start", run_id=run_id)))
-        mon.activity = time.monotonic()
         bar = Progress(scene.time.end, stream, label="") if not quiet else None
-        started_stepping = False
-        while True:
-            try:
-                kind, what = mon.events.get(timeout=0.1)
-            except queue.Empty:
-                kind, what = None, None
-            if kind == "gone" and what in comps:
-                p = procs[what][0]
-                time.sleep(0.05)
-                code = p.poll()
-                fail(what, f"service '{what}' vanished at step {max(mon.last.values())}"
-                     + (f" (exit code {code}): {tail(what)}" if code is not None else " (liveliness lost)"))
-                return result
-            if kind == "done":
-                if what.startswith(("error", "unstable")):
-                    result.unstable = what.startswith("unstable")
-                    fail("sph", f"service 'sph' stopped: {what}")
-                    return result
-                break
-            for comp, (p, _) in procs.items():
-                if p.poll() is not None:
-                    fail(comp, f"service '{comp}' exited with code {p.returncode} at step "
-                               f"{max(mon.last.values())}: {tail(comp)}")
-                    return result
-            with mon.lock:
-                idle = time.monotonic() - mon.activity
-                prog = mon.progress
-                started_stepping = started_stepping or mon.last["state"] >= 1 or (
-                    prog is not None and prog.step >= 1)
-            limit = deadline_s if started_stepping else first_step_timeout_s
-            if idle > limit:
-                who = mon.waiting_on(comps)
-                fail(who, f"service '{who}' missed the step deadline ({limit:g} s without "
-                          f"progress) at step {max(mon.last.values())}")
-                return result
-            if bar is not None and prog is not None:
-                bar(SimpleNamespace(t=prog.sim_time, step=prog.step))
+        supervise(stack, mon, deadline_s, first_step_timeout_s, bar)
         if bar is not None:
             bar.done()
-        stop_all("stop", "finished")
+        stack.stop_all("stop", "finished")
         with mon.lock:
             prog = mon.progress
             result.final_state = mon.final_state
@@ -265,12 +323,16 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         result.progress = {"steps": prog.step, "sim_time": prog.sim_time, "wall_s": prog.wall_s,
                            "particles": prog.particles} if prog else {}
         return result
+    except RunFailed as e:
+        result.failed, result.message, result.unstable = e.component, str(e), e.unstable
+        with mon.lock:
+            result.last_step = max(mon.last.values())
+        say(f"\nditch: run aborted: {e}")
+        stack.stop_all("abort", str(e))
+        return result
     finally:
         result.wall_s = time.monotonic() - t_start
-        for p, f in procs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait()
+        stack.kill_leftovers()
         for sub in mon.subs:
             try:
                 sub.undeclare()
