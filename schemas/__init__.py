@@ -1,81 +1,42 @@
 """Message definitions and codecs.
 
-The language-neutral definitions are `schemas/proto/*.proto` (proto3). This module builds the
-Python message classes from them at import time (a small parser for the subset we use:
-messages of scalar, string, bool and message fields), so there is no generated code to keep in
-sync. Visual data uses Foxglove's published schemas (foxglove-schemas-protobuf).
+The language-neutral definitions are `schemas/proto/*.proto` (proto3). The Python classes are
+protoc's output, committed as `schemas/ditch_v1_pb2.py` so that installing needs only pip. After
+an edit of the .proto, regenerate it and commit both files:
+
+    .venv/bin/python scripts/gen_schemas.py          # protoc from grpcio-tools (a test extra)
+
+tests/test_schemas.py fails while the committed module is not what the script makes. Every
+top-level message and enum of the .proto is exported here under its own name, so a new message
+needs no edit of this file. The file is compiled as "ditch/ditch_v1.proto" (package ditch.v1),
+the name the MCAP logs have always embedded. Visual data uses Foxglove's published schemas
+(foxglove-schemas-protobuf).
 
     from schemas import BodyState, encode, decode
     data = encode(BodyState(step=3, sim_time=0.01))
     msg = decode(BodyState, data)
 """
-import re
-from importlib import resources
+from google.protobuf import descriptor_pb2
 
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from schemas import ditch_v1_pb2
+# named here, not only exported below, because the rest of the project uses them: an edit of the
+# .proto that drops or renames one fails at import instead of at first use
+from schemas.ditch_v1_pb2 import (Accelerometers, BodyState, Loads, Monitors, Progress,
+                                  Quaternion, RunControl, SkinPressure, Surface, Vector3)
+
+# the public API; _export below appends the messages and enums of the .proto not named here
+__all__ = ["SCHEMA_VERSION", "PROTO_FILE", "FILE_DESCRIPTOR", "Accelerometers", "BodyState",
+           "Loads", "Monitors", "Progress", "Quaternion", "RunControl", "SkinPressure", "Surface",
+           "Vector3", "DecodeError", "encode", "decode", "file_descriptor_set", "vec3", "quat",
+           "as_array", "exports"]
 
 SCHEMA_VERSION = 1
 PROTO_FILE = "ditch_v1.proto"
 
-_SCALARS = {
-    "double": descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
-    "float": descriptor_pb2.FieldDescriptorProto.TYPE_FLOAT,
-    "uint64": descriptor_pb2.FieldDescriptorProto.TYPE_UINT64,
-    "int64": descriptor_pb2.FieldDescriptorProto.TYPE_INT64,
-    "uint32": descriptor_pb2.FieldDescriptorProto.TYPE_UINT32,
-    "int32": descriptor_pb2.FieldDescriptorProto.TYPE_INT32,
-    "bool": descriptor_pb2.FieldDescriptorProto.TYPE_BOOL,
-    "string": descriptor_pb2.FieldDescriptorProto.TYPE_STRING,
-    "bytes": descriptor_pb2.FieldDescriptorProto.TYPE_BYTES,
-}
-
-
-def parse_proto(text: str, name: str) -> descriptor_pb2.FileDescriptorProto:
-    """FileDescriptorProto of a proto3 file using only top-level messages with singular or
-    repeated scalar/message fields. Anything else is an error naming the line."""
-    text = re.sub(r"//[^\n]*", "", text)
-    fdp = descriptor_pb2.FileDescriptorProto(name=name, syntax="proto3")
-    pkg = re.search(r"^\s*package\s+([\w.]+)\s*;", text, re.M)
-    fdp.package = pkg.group(1) if pkg else ""
-    for m in re.finditer(r"message\s+(\w+)\s*\{([^}]*)\}", text):
-        msg = fdp.message_type.add(name=m.group(1))
-        for line in filter(None, (s.strip() for s in m.group(2).split(";"))):
-            f = re.fullmatch(r"(repeated\s+)?([\w.]+)\s+(\w+)\s*=\s*(\d+)", line)
-            if not f:
-                raise ValueError(f"{name}: message {msg.name}: cannot parse field {line!r}")
-            field = msg.field.add(name=f.group(3), number=int(f.group(4)))
-            field.label = (descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED if f.group(1)
-                           else descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL)
-            typ = f.group(2)
-            if typ in _SCALARS:
-                field.type = _SCALARS[typ]
-            else:
-                field.type = descriptor_pb2.FieldDescriptorProto.TYPE_MESSAGE
-                field.type_name = f".{fdp.package}.{typ}"
-    return fdp
-
-
-def _load():
-    text = (resources.files("schemas") / "proto" / PROTO_FILE).read_text()
-    fdp = parse_proto(text, f"ditch/{PROTO_FILE}")
-    pool = descriptor_pool.DescriptorPool()
-    pool.Add(fdp)
-    classes = {m.name: message_factory.GetMessageClass(pool.FindMessageTypeByName(
-        f"{fdp.package}.{m.name}")) for m in fdp.message_type}
-    return fdp, classes
-
-
-FILE_DESCRIPTOR, _CLASSES = _load()
-Vector3 = _CLASSES["Vector3"]
-Quaternion = _CLASSES["Quaternion"]
-BodyState = _CLASSES["BodyState"]
-Loads = _CLASSES["Loads"]
-RunControl = _CLASSES["RunControl"]
-Progress = _CLASSES["Progress"]
-Surface = _CLASSES["Surface"]
-Accelerometers = _CLASSES["Accelerometers"]
-SkinPressure = _CLASSES["SkinPressure"]
-Monitors = _CLASSES["Monitors"]
+# a plain FileDescriptorProto of the compiled file (its name, package and messages), for readers
+# that want the definitions as data rather than as classes
+FILE_DESCRIPTOR = descriptor_pb2.FileDescriptorProto()
+ditch_v1_pb2.DESCRIPTOR.CopyToProto(FILE_DESCRIPTOR)
 
 
 class DecodeError(ValueError):
@@ -127,3 +88,23 @@ def as_array(v):
     if hasattr(v, "w"):
         return np.array([v.w, v.x, v.y, v.z])
     return np.array([v.x, v.y, v.z])
+
+
+def exports(pb2) -> dict:
+    """Name -> class of every top-level message and enum type that the generated module pb2
+    defines (nested ones are reached through their parent, as in protoc's own API)."""
+    d = pb2.DESCRIPTOR
+    return {name: getattr(pb2, name) for name in (*d.message_types_by_name, *d.enum_types_by_name)}
+
+
+def _export(pb2, namespace: dict):
+    for name, obj in exports(pb2).items():
+        # a message named like a function here (encode, vec3, ...) would silently replace it
+        if namespace.get(name, obj) is not obj:
+            raise ImportError(f"{pb2.DESCRIPTOR.name}: {name} collides with schemas.{name}")
+        namespace[name] = obj
+        if name not in namespace["__all__"]:
+            namespace["__all__"].append(name)
+
+
+_export(ditch_v1_pb2, globals())
