@@ -1,4 +1,6 @@
-"""Unit quaternions q = (w, x, y, z) for attitude: body-to-world rotation."""
+"""Unit quaternions q = (w, x, y, z) for attitude: body-to-world rotation. The per-step
+operations are numba (the integrator calls them); conversions done once use
+scipy.spatial.transform."""
 import numpy as np
 from numba import njit
 
@@ -26,22 +28,11 @@ def to_matrix(q):
 
 
 def from_matrix(r):
-    """Quaternion of a rotation matrix (Shepperd's method, stable for any angle)."""
-    t = np.trace(r)
-    k = int(np.argmax([t, r[0, 0], r[1, 1], r[2, 2]]))
-    if k == 0:
-        s = 2.0 * np.sqrt(1.0 + t)
-        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
-    else:
-        i, j, m = k - 1, k % 3, (k + 1) % 3
-        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
-        q = np.zeros(4)
-        q[0] = (r[m, j] - r[j, m]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (r[j, i] + r[i, j]) / s
-        q[1 + m] = (r[m, i] + r[i, m]) / s
-    q = np.asarray(q, float)
-    return q / np.linalg.norm(q) * (1.0 if q[0] >= 0 else -1.0)
+    """Quaternion (w, x, y, z), w >= 0, of a proper rotation matrix (scipy's, stable for any
+    angle). Outside numba: used when a body is made, not per step."""
+    from scipy.spatial.transform import Rotation
+    q = Rotation.from_matrix(np.asarray(r, float)).as_quat(scalar_first=True)
+    return q if q[0] >= 0 else -q
 
 
 @njit(cache=True)

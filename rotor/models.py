@@ -1,4 +1,6 @@
-"""Built-in rotor models (reference README section 7; 14 CFR 29.563)."""
+"""Built-in rotor models: constant fraction of the weight (the paper's 67 %, capped at 2/3 after
+14 CFR 29.563), momentum theory with the ground effect of Cheeseman & Bennett (1955), and spool-down
+(thrust ~ Omega^2 with Omega(t) for quadratic or constant torque)."""
 import math
 
 import numpy as np

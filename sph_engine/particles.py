@@ -107,7 +107,8 @@ def make_particles(tank_size, blocks, dp, layers, rho0, c0, gamma, g, fill="exac
 
     blocks: list of (lo, hi). Fluid density follows the Tait-consistent hydrostatic profile below
     the top of its block; a wall particle takes the profile of the fluid column above it (rho0
-    where it is dry), so the initial state is close to equilibrium (reference README section 2).
+    where it is dry), so the initial state is close to equilibrium
+    (rho(z) = rho0 [1 + rho0 g (H - z) / B]^(1/gamma), the inverse of the Tait EOS, paper eq. 36).
     g: magnitude of gravity [m/s^2], acting along -vertical.
     """
     from .eos import hydrostatic_density, tait_b  # numba: only when particles are made

@@ -14,8 +14,8 @@ DOF_2D = {"x": "x", "z": "z", "rotation": "pitch"}
 def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
     """Nose-up pitch: x forward-to-aft means nose-up is a positive rotation about +y. In 2D the
     scene's pitch turns the (x, z) plane the other way (a 2D angle is minus the pitch about +y)."""
-    a = np.radians(deg) * (1.0 if dim == 3 else -1.0)
-    return np.array([np.cos(a / 2), 0.0, np.sin(a / 2), 0.0])
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_euler("y", deg if dim == 3 else -deg, degrees=True).as_quat(scalar_first=True)
 
 
 def rigid_body_of(cfg: BodyConfig, dim: int):
