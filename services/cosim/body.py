@@ -1,5 +1,9 @@
 """The 6-DOF fuselage dynamics service: publishes body state k, waits for the fluid (and rotor)
-loads of step k, integrates to k+1 with the dt the SPH service chose."""
+loads of step k, integrates to k+1 with the dt the SPH service chose. For viewers it also
+publishes the body's shape once (foxglove.SceneUpdate in frame "body") and its pose at output
+times (foxglove.FrameTransform world -> body), which moves that shape."""
+import numpy as np
+
 import rigid_body
 import schemas
 
@@ -20,10 +24,69 @@ def frame_message(t: float, s: rigid_body.BodyState):
     """The fuselage pose as a foxglove.FrameTransform (world -> body)."""
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
     m = FrameTransform(parent_frame_id="world", child_frame_id="body")
-    m.timestamp.FromNanoseconds(int(t * 1e9))
+    # rounded like the recorder rounds sim_time: frame and state of a step share a log_time
+    m.timestamp.FromNanoseconds(int(round(t * 1e9)))
     m.translation.x, m.translation.y, m.translation.z = (float(v) for v in s.x)
     m.rotation.w, m.rotation.x, m.rotation.y, m.rotation.z = (float(v) for v in s.q)
     return m
+
+
+DEPTH_2D = 1.0        # m along y of a 2D body: the unit depth its mass per metre assumes
+SHAPE_COLOR = (0.95, 0.55, 0.1, 0.85)  # orange, slightly see-through: fluid inside shows
+
+
+def _identity(pose):
+    pose.orientation.w = 1.0  # an unset quaternion is all zeros, not the identity
+
+
+def _to3(v, dim, depth=DEPTH_2D):
+    """A body-axes 2D (x, z) vector as 3D (x, depth, z)."""
+    v = [float(c) for c in v]
+    return (v[0], depth, v[1]) if dim == 2 else tuple(v)
+
+
+def scene_message(shape, dim: int, name: str = "body"):
+    """The body's shape as a foxglove.SceneUpdate: one entity in frame "body" (body axes, CG at
+    the origin), frame-locked so it follows the recorded world -> body transform, lifetime
+    forever. Meshes as a triangle list, boxes as a cube, spheres as a sphere, 2D circles as a
+    cylinder along y; any other shape as its bounding box (the entity's metadata says which)."""
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    msg = SceneUpdate()
+    e = msg.entities.add(frame_id="body", id=name, frame_locked=True)
+    e.timestamp.FromNanoseconds(0)  # sim start, like the other messages' sim-time stamps
+    kind = shape.name
+    if kind == "stl":
+        tri = e.triangles.add()
+        _identity(tri.pose)
+        for x, y, z in np.asarray(shape.mesh.vertices, float):
+            tri.points.add(x=float(x), y=float(y), z=float(z))
+        tri.indices.extend(int(i) for i in np.asarray(shape.mesh.faces).ravel())
+        tri.color.r, tri.color.g, tri.color.b, tri.color.a = SHAPE_COLOR
+        drawn = f"triangles ({len(shape.mesh.faces)})"
+    elif kind in ("sphere", "circle"):
+        d = 2.0 * float(shape.values["radius"])
+        if kind == "sphere":
+            prim = e.spheres.add()
+            _identity(prim.pose)
+            prim.size.x = prim.size.y = prim.size.z = d
+        else:
+            prim = e.cylinders.add(bottom_scale=1.0, top_scale=1.0)  # 0 would be a cone point
+            # Foxglove's cylinder axis is z; the 2D disc's axis is y: -90 deg about x
+            prim.pose.orientation.w, prim.pose.orientation.x = np.sqrt(0.5), -np.sqrt(0.5)
+            prim.size.x, prim.size.y, prim.size.z = d, d, DEPTH_2D
+        prim.color.r, prim.color.g, prim.color.b, prim.color.a = SHAPE_COLOR
+        drawn = kind
+    else:
+        lo, hi = (np.asarray(b, float) for b in shape.bounds)
+        cube = e.cubes.add()
+        _identity(cube.pose)
+        cube.pose.position.x, cube.pose.position.y, cube.pose.position.z = _to3(0.5 * (lo + hi), dim, 0.0)
+        cube.size.x, cube.size.y, cube.size.z = _to3(hi - lo, dim)
+        cube.color.r, cube.color.g, cube.color.b, cube.color.a = SHAPE_COLOR
+        drawn = "cube" if kind == "box" else "bounding box"
+    e.metadata.add(key="shape", value=kind)
+    e.metadata.add(key="drawn_as", value=drawn)
+    return msg
 
 
 def main(config: dict) -> int:
@@ -36,11 +99,16 @@ def _work(part) -> None:
     g3 = gravity_3d(scene.sph.gravity, scene.dim)
     pub = part.publisher("state")
     frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame"))
+    scene_pub = keys.once_publisher(part.session, keys.key(part.run_id, "body", "scene"))
     sph_in = part.inbox("sph", "loads")
     rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
     names, points = accelerometer_points(scene.bodies[0])
     acc_pub = part.publisher("accelerometers") if names else None
     first, deadline = part.begin()
+    # once, after the start (the recorder is listening by then): it is in the log for anyone
+    # who opens it later
+    scene_pub.put(scene_message(scene.bodies[0].shape, scene.dim).SerializeToString(),
+                  attachment=keys.step_attachment(0))
     k, t, next_frame = 0, 0.0, 0.0
     while True:
         pub.put(schemas.encode(state_message(k, t, state)))
@@ -49,7 +117,8 @@ def _work(part) -> None:
             acc_pub.put(schemas.encode(schemas.Accelerometers(
                 step=k, sim_time=t, names=names, acceleration=[schemas.vec3(v) for v in a])))
         if t >= next_frame:
-            frames.put(frame_message(t, state).SerializeToString())
+            frames.put(frame_message(t, state).SerializeToString(),
+                       attachment=keys.step_attachment(k))
             next_frame += scene.time.output_every
         loads = sph_in.take(k, first if k == 0 else deadline)
         f, m = schemas.as_array(loads.force), schemas.as_array(loads.moment)

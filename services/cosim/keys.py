@@ -2,8 +2,14 @@
 
 Keys: ditch/<run_id>/<component>/<topic>. Step messages are RELIABLE + BLOCK at high priority,
 express (no batching); bulk particle frames go on their own key at low priority with DROP, so
-they can never stall a step.
+they can never stall a step. The body's shape (a foxglove.SceneUpdate) goes once, reliably, on
+ditch/<run>/body/scene.
+
+Foxglove messages carry no step, so their publishers attach it (`step_attachment`): the recorder
+writes it as the MCAP sequence, like the step of our own messages.
 """
+import struct
+
 import zenoh
 
 import schemas
@@ -36,18 +42,44 @@ def liveliness_key(run_id: str, component: str) -> str:
     return f"{PREFIX}/{run_id}/alive/{component}"
 
 
+# topic -> (module, class) of the Foxglove schemas (imported on first use: only the services
+# that publish or record them pay for the import)
+FOXGLOVE_TOPICS = {
+    ("sph", "particles"): ("PointCloud_pb2", "PointCloud"),
+    ("body", "frame"): ("FrameTransform_pb2", "FrameTransform"),
+    ("body", "scene"): ("SceneUpdate_pb2", "SceneUpdate"),
+}
+
+
 def message_class(key_expr: str):
     """The message class of a key of a run (None for keys we do not know)."""
     parts = str(key_expr).split("/")
     if len(parts) != 4 or parts[0] != PREFIX:
         return None
-    if (parts[2], parts[3]) == ("sph", "particles"):
-        from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
-        return PointCloud
-    if (parts[2], parts[3]) == ("body", "frame"):
-        from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
-        return FrameTransform
+    fox = FOXGLOVE_TOPICS.get((parts[2], parts[3]))
+    if fox is not None:
+        import importlib
+        return getattr(importlib.import_module(f"foxglove_schemas_protobuf.{fox[0]}"), fox[1])
     return TOPICS.get((parts[2], parts[3]))
+
+
+# The step attachment: the coupling step as 8 bytes, unsigned little-endian. A fixed binary
+# form, so any Zenoh client can read it without our code.
+_STEP = struct.Struct("<Q")
+
+
+def step_attachment(step: int) -> bytes:
+    return _STEP.pack(int(step))
+
+
+def attachment_step(attachment) -> "int | None":
+    """The step of a sample's attachment (ZBytes, bytes or None); None when it carries none."""
+    if attachment is None:
+        return None
+    data = attachment.to_bytes() if hasattr(attachment, "to_bytes") else bytes(attachment)
+    if len(data) != _STEP.size:
+        return None
+    return _STEP.unpack(data)[0]
 
 
 def step_publisher(session: "zenoh.Session", k: str):
@@ -55,6 +87,14 @@ def step_publisher(session: "zenoh.Session", k: str):
     return session.declare_publisher(
         k, congestion_control=zenoh.CongestionControl.BLOCK, priority=zenoh.Priority.REAL_TIME,
         express=True, reliability=zenoh.Reliability.RELIABLE)
+
+
+def once_publisher(session: "zenoh.Session", k: str):
+    """A publisher for a message sent once that every subscriber must get (the body's shape):
+    lossless, normal priority (it is not on a step's critical path)."""
+    return session.declare_publisher(
+        k, congestion_control=zenoh.CongestionControl.BLOCK, priority=zenoh.Priority.DATA,
+        reliability=zenoh.Reliability.RELIABLE)
 
 
 def bulk_publisher(session: "zenoh.Session", k: str):

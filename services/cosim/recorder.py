@@ -2,7 +2,8 @@
 
 One channel per key, each schema written once (protobuf FileDescriptorSet), chunked with zstd,
 flushed every second so a crash loses at most the last second. log_time = run epoch + sim time
-[ns], sequence = step. The Zenoh callback only queues bytes; a writer thread does the rest.
+[ns], sequence = step (the message's own field, else the step its publisher attached: Foxglove
+messages have no step field). The Zenoh callback only queues bytes; a writer thread does the rest.
 """
 import json
 import queue
@@ -19,13 +20,15 @@ from .participant import Participant
 FLUSH_EVERY_S = 1.0
 
 
-def _times(msg, epoch_ns: int):
-    """(log_time, sequence) of a decoded message."""
+def _times(msg, epoch_ns: int, step=None):
+    """(log_time, sequence) of a decoded message; `step` is the one its sample carried as an
+    attachment (None: none). A step field of the message itself wins."""
+    seq = int(msg.step) if hasattr(msg, "step") else int(step or 0)
     if hasattr(msg, "sim_time"):
-        return epoch_ns + int(round(msg.sim_time * 1e9)), int(getattr(msg, "step", 0))
+        return epoch_ns + int(round(msg.sim_time * 1e9)), seq
     if hasattr(msg, "timestamp"):
-        return epoch_ns + msg.timestamp.ToNanoseconds(), 0
-    return epoch_ns, 0
+        return epoch_ns + msg.timestamp.ToNanoseconds(), seq
+    return epoch_ns, seq
 
 
 class McapLog:
@@ -65,14 +68,15 @@ def main(config: dict) -> int:
     q = queue.Queue()
     sub = part.session.declare_subscriber(
         keys.run_keys(part.run_id),
-        lambda s: q.put((str(s.key_expr), bytes(s.payload.to_bytes()))))
+        lambda s: q.put((str(s.key_expr), bytes(s.payload.to_bytes()),
+                         keys.attachment_step(s.attachment))))
     log = McapLog(config["log"], config.get("metadata", {}))
     epoch = int(config.get("epoch_ns", time.time_ns()))
     bad = []
 
     def drain(timeout):
         try:
-            k, data = q.get(timeout=timeout)
+            k, data, step = q.get(timeout=timeout)
         except queue.Empty:
             return False
         cls = keys.message_class(k)
@@ -83,7 +87,7 @@ def main(config: dict) -> int:
         except schemas.DecodeError as e:
             bad.append(str(e))
             return True
-        lt, seq = _times(msg, epoch)
+        lt, seq = _times(msg, epoch, step)
         log.write(k, data, lt, seq, cls)
         return True
 

@@ -61,21 +61,31 @@ class RemoteBody:
         self.receive(self.deadline_s)
 
 
+# The particle frame's per-point fields, float32 each, in this order: position first (what every
+# reader needs), then what Foxglove can colour the water by (its "Color by" picks any field).
+POINT_FIELDS = ("x", "y", "z", "pressure", "speed")
+
+
 def point_cloud(run):
-    """Fluid particles as a foxglove.PointCloud (float32 x, y, z; 2D runs in the x-z plane)."""
+    """Fluid particles as a foxglove.PointCloud, float32 fields POINT_FIELDS: x, y, z [m] (2D
+    runs in the x-z plane), pressure [Pa] from the Tait EOS the solver uses (paper eq. 36),
+    speed [m/s]."""
     from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
     from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
-    p = run.p
+    p, o = run.p, run.opts
     fluid = p.kind == FLUID
-    xyz = np.zeros((int(fluid.sum()), 3), np.float32)
+    pts = np.zeros((int(fluid.sum()), len(POINT_FIELDS)), np.float32)
     if p.dim == 2:
-        xyz[:, 0], xyz[:, 2] = p.pos[0, fluid], p.pos[1, fluid]
+        pts[:, 0], pts[:, 2] = p.pos[0, fluid], p.pos[1, fluid]
     else:
-        xyz[:] = p.pos[:, fluid].T
-    msg = PointCloud(frame_id="world", point_stride=12, data=xyz.tobytes())
-    msg.timestamp.FromNanoseconds(int(run.t * 1e9))
-    for i, name in enumerate("xyz"):
-        msg.fields.add(name=name, offset=4 * i, type=PackedElementField.FLOAT32)
+        pts[:, :3] = p.pos[:, fluid].T
+    pts[:, 3] = run.b * ((p.rho[fluid] / o.rho0) ** o.gamma - 1.0)
+    pts[:, 4] = np.sqrt((p.vel[:, fluid] ** 2).sum(axis=0))
+    msg = PointCloud(frame_id="world", point_stride=pts.itemsize * pts.shape[1], data=pts.tobytes())
+    msg.pose.orientation.w = 1.0  # an unset quaternion is all zeros, not the identity
+    msg.timestamp.FromNanoseconds(int(round(run.t * 1e9)))
+    for i, name in enumerate(POINT_FIELDS):
+        msg.fields.add(name=name, offset=pts.itemsize * i, type=PackedElementField.FLOAT32)
     return msg
 
 
@@ -135,7 +145,7 @@ def _work(part) -> None:
     seen = []
 
     def on_output(run):
-        frames.put(point_cloud(run).SerializeToString())
+        frames.put(point_cloud(run).SerializeToString(), attachment=keys.step_attachment(run.step))
         m = monitors(run, scene.tank_size, inside)
         if seen:
             seen[1:] = [m]  # first and latest

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .read import by_topic, records
+from .read import by_topic, point_fields, records
 
 
 def export_csv(path, out_dir) -> list:
@@ -50,7 +50,7 @@ def export_vtk(path, out_dir) -> list:
     out.mkdir(parents=True, exist_ok=True)
     files = []
     for i, r in enumerate(recs):
-        xyz = np.frombuffer(r.msg.data, np.float32).reshape(-1, 3)
+        xyz = point_fields(r.msg)
         f = out / f"particles_{i:05d}.vtk"
         with open(f, "w") as fh:
             fh.write(f"# vtk DataFile Version 3.0\nditchsim particles t={r.msg.timestamp.ToNanoseconds() * 1e-9:.6f} s\n")

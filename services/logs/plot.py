@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .read import by_topic, records
+from .read import by_topic, point_fields, records
 
 
 def _vec(v):
@@ -22,9 +22,10 @@ def time_histories(recs) -> dict:
         out["a"] = np.array([_vec(r.msg.acceleration) for r in states])
         q = np.array([[r.msg.orientation.w, r.msg.orientation.x, r.msg.orientation.y,
                        r.msg.orientation.z] for r in states])
-        w, x, y, z = q.T
-        out["roll"] = np.degrees(np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)))
-        out["pitch"] = np.degrees(np.arcsin(np.clip(2 * (w * y - z * x), -1, 1)))
+        # aircraft Tait-Bryan angles: yaw about z, then pitch about y, then roll about x
+        from scipy.spatial.transform import Rotation
+        ypr = Rotation.from_quat(q, scalar_first=True).as_euler("ZYX", degrees=True)
+        out["yaw"], out["pitch"], out["roll"] = ypr.T
     for name in ("sph", "rotor"):
         loads = by_topic(recs, f"/{name}/loads")
         if loads:
@@ -42,7 +43,7 @@ def plot_particles(recs, path, n_snapshots=4):
     if not frames:
         return None
     pick = [frames[int(round(i))] for i in np.linspace(0, len(frames) - 1, n_snapshots)]
-    clouds = [np.frombuffer(r.msg.data, np.float32).reshape(-1, 3) for r in pick]
+    clouds = [point_fields(r.msg) for r in pick]
     lo = np.min([c.min(0) for c in clouds], axis=0)
     hi = np.max([c.max(0) for c in clouds], axis=0)
     fig, axes = plt.subplots(len(pick), 1, figsize=(8, 2.2 * len(pick)), sharex=True)

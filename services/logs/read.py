@@ -5,6 +5,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -89,6 +90,25 @@ def scene_of(path):
     if not text:
         raise LogError(f"{path}: the log has no scene in its metadata")
     return parse_scene(tomllib.loads(text), f"{path} (recorded scene)")
+
+
+# foxglove.PackedElementField.NumericType -> numpy type (Foxglove's packed data is little-endian)
+_NUMERIC = {1: "<u1", 2: "<i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
+
+
+def point_fields(cloud, names=("x", "y", "z")) -> np.ndarray:
+    """(N, len(names)) array of the named per-point fields of a foxglove.PointCloud, read by
+    each field's offset and type within the point stride (any fields, any order, any padding)."""
+    fields = {f.name: f for f in cloud.fields}
+    missing = [n for n in names if n not in fields]
+    if missing:
+        raise LogError(f"point cloud has no field(s) {missing}; it has {list(fields)}")
+    if any(fields[n].type not in _NUMERIC for n in names):
+        raise LogError(f"point cloud field of unknown type among {list(names)}")
+    dtype = np.dtype({"names": list(names), "formats": [_NUMERIC[fields[n].type] for n in names],
+                      "offsets": [fields[n].offset for n in names], "itemsize": cloud.point_stride})
+    pts = np.frombuffer(cloud.data, dtype, count=len(cloud.data) // cloud.point_stride)
+    return np.column_stack([pts[n] for n in names]) if len(pts) else np.zeros((0, len(names)))
 
 
 def by_topic(recs, suffix: str):
