@@ -128,7 +128,7 @@ def _work(part) -> None:
             wall_s=run.wall_s, done=done, message=message)))
 
     skin = None
-    if scene.bodies and scene.boundary.body == "dbc":
+    if scene.bodies and scene.sph.body_particles_carry_pressure:
         from sph_engine.bodies import skin_patches
         g0 = run.bodies[0].geometry
         idx, centres = skin_patches(g0.offsets, 3.0 * scene.sph.dp)
