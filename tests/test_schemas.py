@@ -44,7 +44,8 @@ def test_foxglove_frames_roundtrip():
     run = build_run(load_scene("cube-drop-2d", {"sph.dp": 0.1}))
     pc = point_cloud(run)
     back = roundtrip(pc)
-    xyz = np.frombuffer(back.data, np.float32).reshape(-1, 3)
+    from services.logs.read import point_fields
+    xyz = point_fields(back)
     assert xyz.shape[0] == int((run.p.kind == 0).sum()) and np.all(xyz[:, 1] == 0.0)
     ft = roundtrip(frame_message(0.25, run.bodies[0].state))
     assert ft.child_frame_id == "body" and ft.translation.z == pytest.approx(2.25)

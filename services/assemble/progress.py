@@ -1,8 +1,24 @@
-"""The progress line of long runs (tqdm): sim time against the end time, steps/s and the ETA.
-On a terminal it redraws in place; into a log file it writes a line every 10 s."""
+"""The progress line of long runs (tqdm): sim time against the end time, step, elapsed time and
+the ETA. On a terminal it redraws in place; into a log file or a pipe it writes one plain line
+every 10 s (no carriage returns in logs)."""
 import sys
 
 from tqdm import tqdm
+
+
+class _Lines:
+    """A stream for tqdm that turns its in-place redraws into whole lines."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, s: str) -> None:
+        for line in s.replace("\r", "\n").split("\n"):
+            if line.strip():
+                self.stream.write(line.rstrip() + "\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
 
 
 class Progress:
@@ -11,11 +27,11 @@ class Progress:
     def __init__(self, t_end: float, stream=sys.stderr, label: str = ""):
         self.t_end = t_end
         tty = hasattr(stream, "isatty") and stream.isatty()
-        self.bar = tqdm(total=t_end, file=stream, desc=label.strip() or None, unit="s sim",
-                        mininterval=0.2 if tty else 10.0, maxinterval=10.0 if tty else 1e9,
-                        bar_format="{desc}{percentage:3.0f}%|{bar:30}| t = {n:.4f}/{total:g} s "
-                                   "{postfix} [{elapsed}<{remaining}]",
-                        dynamic_ncols=tty, ascii=not tty)
+        self.bar = tqdm(total=t_end, file=stream if tty else _Lines(stream),
+                        desc=label.strip() or None, mininterval=0.2 if tty else 10.0,
+                        maxinterval=10.0 if tty else 1e9, dynamic_ncols=tty, ascii=not tty,
+                        bar_format="{desc}{percentage:3.0f}%|{bar:30}| t = {n:.4f}/{total:g} s"
+                                   "{postfix} [{elapsed}<{remaining}]")
 
     def __call__(self, run) -> None:
         self.bar.set_postfix_str(f"step {run.step}", refresh=False)

@@ -312,6 +312,10 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         bar = Progress(scene.time.end, stream, label="") if not quiet else None
         supervise(stack, mon, deadline_s, first_step_timeout_s, bar)
         if bar is not None:
+            with mon.lock:
+                last = mon.progress
+            if last is not None:  # the final report: the bar ends at the end time
+                bar(SimpleNamespace(t=last.sim_time, step=last.step))
             bar.done()
         stack.stop_all("stop", "finished")
         with mon.lock:

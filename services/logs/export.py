@@ -44,19 +44,33 @@ def export_csv(path, out_dir) -> list:
 
 
 def export_vtk(path, out_dir) -> list:
-    """Particle frames as legacy-VTK polydata (one .vtk per frame) for ParaView."""
+    """Particle frames for ParaView: one VTK XML unstructured grid per frame (meshio; points as
+    vertex cells, every per-point field of the cloud beside x, y, z as point data, e.g. pressure
+    and speed) and a `particles.pvd` collection giving each frame its sim time, so ParaView plays
+    them at the right times. Returns the files written, the collection last."""
+    import xml.etree.ElementTree as ET
+
+    import meshio
     recs, _ = records(path, topics=["/sph/particles"])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = []
+    pvd = ET.Element("VTKFile", type="Collection", version="0.1")
+    coll = ET.SubElement(pvd, "Collection")
     for i, r in enumerate(recs):
-        xyz = point_fields(r.msg)
-        f = out / f"particles_{i:05d}.vtk"
-        with open(f, "w") as fh:
-            fh.write(f"# vtk DataFile Version 3.0\nditchsim particles t={r.msg.timestamp.ToNanoseconds() * 1e-9:.6f} s\n")
-            fh.write(f"ASCII\nDATASET POLYDATA\nPOINTS {len(xyz)} float\n")
-            np.savetxt(fh, xyz, fmt="%.6g")
-            fh.write(f"VERTICES {len(xyz)} {2 * len(xyz)}\n")
-            np.savetxt(fh, np.column_stack([np.ones(len(xyz), int), np.arange(len(xyz))]), fmt="%d")
+        extra = [f.name for f in r.msg.fields if f.name not in ("x", "y", "z")]
+        cols = point_fields(r.msg, ("x", "y", "z", *extra))
+        xyz = np.ascontiguousarray(cols[:, :3], float)
+        mesh = meshio.Mesh(xyz, [("vertex", np.arange(len(xyz)).reshape(-1, 1))],
+                           point_data={n: np.ascontiguousarray(cols[:, 3 + k], float)
+                                       for k, n in enumerate(extra)})
+        f = out / f"particles_{i:05d}.vtu"
+        meshio.write(f, mesh, file_format="vtu")
+        t = r.msg.timestamp.ToNanoseconds() * 1e-9
+        ET.SubElement(coll, "DataSet", timestep=repr(t), part="0", file=f.name)
         files.append(f)
+    if files:
+        index = out / "particles.pvd"
+        ET.ElementTree(pvd).write(index, xml_declaration=True, encoding="utf-8")
+        files.append(index)
     return files

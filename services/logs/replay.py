@@ -56,7 +56,8 @@ def republish(path, rate=1.0, start=0.0, loop=False, topics=None, connect="", ru
                 if k not in pubs:
                     bulk = r.topic.endswith(("/particles", "/frame"))
                     pubs[k] = (keys.bulk_publisher if bulk else keys.step_publisher)(session, k)
-                pubs[k].put(r.data)
+                # the step travels with Foxglove messages as an attachment (cosim/keys.py)
+                pubs[k].put(r.data, attachment=keys.step_attachment(r.sequence))
                 published += 1
             loops += 1
             if not loop or (max_loops is not None and loops >= max_loops):
