@@ -25,3 +25,39 @@ def small_tank(dim=2, dp=0.05, jitter=0.0, seed=0, **opts):
 @pytest.fixture
 def tank():
     return small_tank
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """Every matplotlib figure saved while the test runs, as drawn: {path: [axes, ...]} with
+    each axes a dict of its title, axis labels and lines [(label, x, y, colour)]."""
+    from matplotlib.colors import to_rgb
+    from matplotlib.figure import Figure
+    saved = {}
+    original = Figure.savefig
+
+    def record(fig, fname, *args, **kwargs):
+        saved[str(fname)] = [
+            {"title": ax.get_title(), "xlabel": ax.get_xlabel(), "ylabel": ax.get_ylabel(),
+             "lines": [(ln.get_label(), np.asarray(ln.get_xdata(), float),
+                        np.asarray(ln.get_ydata(), float), to_rgb(ln.get_color()))
+                       for ln in ax.get_lines()]}
+            for ax in fig.axes]
+        return original(fig, fname, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", record)
+    return saved
+
+
+def check_png(path, width, height, colours=()):
+    """The PNG at `path` read back: `width` x `height` pixels (figsize x dpi), not blank (more
+    than 1 % of its pixels are not background white), and every colour in `colours` (RGB in
+    [0, 1], e.g. a plotted line's) present: some pixel within 0.1 of it on every channel (the
+    core of an anti-aliased line keeps its colour)."""
+    from matplotlib.image import imread
+    img = imread(str(path))
+    assert img.shape[:2] == (height, width), img.shape
+    rgb = img[..., :3].reshape(-1, 3)
+    assert (np.abs(rgb - 1.0).max(1) > 0.05).mean() > 0.01, f"{path} is blank"
+    for c in colours:
+        assert (np.abs(rgb - np.asarray(c)).max(1) < 0.1).any(), f"{path}: no pixel of {c}"

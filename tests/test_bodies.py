@@ -32,7 +32,7 @@ def test_box_surface_counts_and_outward_normals(dim, fill, layers):
         assert pts.shape[1] == 6 * (n - 1) ** 2 + 12 * (n - 1) + 8  # paper section 3.1.3
 
 
-def test_buoyancy_tables_reproduced():
+def test_woodgate_2013_table_2_3_buoyancy_reproduced():
     res = buoyancy_tables(dps=[0.1, 0.05])
     assert res["passed"], [r for r in res["runs"] if not r["passed"]]
 
@@ -75,7 +75,7 @@ def test_wrench_is_bit_identical_whatever_the_particle_order():
     assert np.allclose(a[:3], (mass * acc).sum(1))
 
 
-def test_repulsive_force_hand_values():
+def test_monaghan_kos_1999_repulsive_force_hand_values():
     h, dp, c0 = 0.013, 0.01, 30.0
     psi, xi = 0.01, 0.004
     q = psi / (2 * h)
@@ -89,7 +89,7 @@ def test_repulsive_force_hand_values():
 
 
 @pytest.mark.parametrize("bc", ["dbc", "repulsive"])
-def test_fluid_and_body_forces_are_equal_and_opposite(bc):
+def test_newton_third_law_fluid_and_body_forces_are_equal_and_opposite(bc):
     """No walls, no gravity: the body particles' forces cancel the fluid's reaction exactly."""
     dim, dp = 2, 0.05
     pts, vol = fluid_block([0.0, 0.0], [1.0, 0.6], dp)
@@ -125,7 +125,7 @@ def test_fluid_and_body_forces_are_equal_and_opposite(bc):
     assert np.allclose(f_fluid + f_body, 0.0, atol=1e-10 * np.abs(f_body).max())
 
 
-def test_in_process_body_falls_freely_above_the_water():
+def test_free_fall_z0_minus_g_t2_over_2_of_a_body_above_the_water():
     scene = load_scene("cube-drop-2d", {"time.end": 0.1})
     run = build_run(scene)
     advance(run, 0.1)

@@ -33,14 +33,20 @@ def test_bad_scene_is_refused_before_work(tmp_path):
     assert "sph.viscosity" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_validate_json_shape():
-    r = ditch("validate", "hydrostatic", "--dp", "0.05", "--json")
-    assert r.returncode in (0, 1), r.stderr
+def test_validate_json_shape_and_exit_1_when_the_gate_fails():
+    """c0 = 4 m/s is below the free-fall speed sqrt(2 g H) = 4.4 m/s of this 1 m column, so the
+    water is not weakly compressible (its hydrostatic compression g H / c0^2 alone is 61 %)
+    and its pressure cannot follow rho0 g (H - z) to 2 %: the gate must fail (measured 30 %),
+    and `validate` exits 1 (not 0, nor a crash)."""
+    r = ditch("validate", "hydrostatic", "--dp", "0.05", "--json", "--set", "sph.c0=4.0")
+    assert r.returncode == 1, r.stderr
     res = json.loads(r.stdout)
-    assert res["case"] == "hydrostatic" and isinstance(res["passed"], bool)
+    assert res["case"] == "hydrostatic" and res["passed"] is False
+    assert res["overrides"] == {"sph.c0": 4.0}
     (run,) = res["runs"]
     assert set(run) >= {"dp", "particles", "steps", "wall_s", "error", "passed"}
     assert run["dp"] == 0.05 and run["particles"] > 0 and run["steps"] > 0
+    assert run["passed"] is False and run["error"] > 0.1, run
 
 
 def test_run_prints_summary(tmp_path):
@@ -75,10 +81,19 @@ def test_set_overrides_any_scene_key_through_the_stack(tmp_path):
     assert bad.returncode == 2 and "sph.kernal" in bad.stderr and "Traceback" not in bad.stderr
 
 
-def test_validate_with_set_records_the_override():
-    r = ditch("validate", "hydrostatic", "--dp", "0.05", "--json", "--set", "boundary.method=mdbc")
-    assert r.returncode in (0, 1), r.stderr
-    res = json.loads(r.stdout)
-    assert res["overrides"] == {"boundary.method": "mdbc"} and res["runs"][0]["particles"] > 0
+def test_validate_with_set_prints_the_override_and_exit_0_when_the_gate_passes():
+    """The still tank with mDBC walls at dp = 0.05 is within the 2 % gate (tests/test_mdbc.py
+    runs the same tank), so `validate` exits 0 and prints the gate table with the override."""
+    r = ditch("validate", "hydrostatic", "--dp", "0.05", "--set", "boundary.method=mdbc")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[:3] == ["hydrostatic: p = rho0 g (H - z)",
+                         "gate: RMS pressure error <= 2% of rho0 g H, mass exact",
+                         "with boundary.method = 'mdbc'"]
+    assert lines[3].split() == ["dp", "[m]", "particles", "steps", "wall", "[s]", "error", "result"]
+    dp, particles, steps, wall_s, error, result = lines[4].split()
+    assert (dp, result) == ("0.05", "pass") and int(particles) > 0 and int(steps) > 0
+    assert 0 < float(error) <= 0.02
+    assert lines[5:] == ["PASSED"]
     bad = ditch("validate", "--all", "--set", "sph.alpha=0.1")
     assert bad.returncode == 2 and "--set applies to one CASE" in bad.stderr

@@ -61,7 +61,7 @@ def _tank(dim, dp, field, **extra):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_linear_density_is_extrapolated_exactly_to_the_floor(dim):
+def test_english_2022_mdbc_linear_density_is_extrapolated_exactly_to_the_floor(dim):
     """First-order consistency: a linear field is reproduced to round-off at wall particles
     whose ghost sees a full fluid support (floor, away from side walls and the surface)."""
     dp = 0.05 if dim == 2 else 0.1
@@ -85,18 +85,30 @@ def test_dry_walls_take_rho0_and_never_pull():
     assert (wall & (p.pos[1] > 0.7)).sum() > 0  # dry ones among them
 
 
-def test_hydrostatic_tank_with_mdbc_stays_within_the_gate():
+def test_hydrostatic_pressure_rho0_g_h_with_mdbc_walls_within_the_gate():
     """The still-water tank of `ditch validate hydrostatic` with mDBC walls: after 1 s the RMS
-    pressure error is within the 2 % gate and the mass is exact (dp 0.05)."""
+    pressure error is within the 2 % gate and the water's mass is kept (dp 0.05). Particle
+    masses are constants, so their sum cannot change; what can is the volume the densities
+    imply, sum m / rho: the tank is closed and the water still, so mass = int rho dV is kept
+    only if that volume is. The ghost-node densities of the walls feed the fluid's density
+    through continuity, so a wrong extrapolation shows as a drift. Bound: 1e-4, the relative
+    density change of a pressure error of 2 % of rho0 g H (the gate), 0.02 g H / c0^2 with
+    c0 = 10 sqrt(2 g H); measured 4e-5."""
     from services.scene import load_scene
     from services.assemble.run import build_run
     from services.validation.fluid import hydrostatic_error
     from sph_engine.solver import advance
+
+    def volume(run):
+        f = run.p.kind == FLUID
+        return float((run.p.mass[f] / run.p.rho[f]).sum())
+
     for dp in (0.05,):
         scene = load_scene("hydrostatic-2d", {"sph.dp": dp, "boundary.method": "mdbc"})
         run = build_run(scene)
+        v0 = volume(run)
         advance(run, 1.0)
         assert hydrostatic_error(run, 1.0, 1.0) < 0.02
-        assert float(run.p.mass.sum()) == run.mass0
+        assert abs(volume(run) / v0 - 1) < 1e-4, (v0, volume(run))
         wall = run.p.kind == WALL
         assert run.p.rho[wall].min() >= 1000.0 and run.p.rho[wall].max() > 1005.0

@@ -17,7 +17,7 @@ def table1():
 
 
 @pytest.mark.parametrize("dp,count,mass", [r for r in table1() if r[0] >= 0.02])
-def test_paper_convention_reproduces_table1(dp, count, mass):
+def test_woodgate_2013_table_1_paper_convention_reproduced(dp, count, mass):
     pts, vol = fluid_block(*WATER, dp, "paper")
     assert pts.shape[1] == count
     assert round(count * 1000.0 * vol) == mass
@@ -50,7 +50,7 @@ def test_paper_single_wall_layer_sits_on_the_walls():
     assert w.shape[1] == 11 + 2 * 10  # floor (11) + two side walls of 10 above it
 
 
-def test_hydrostatic_initial_density_and_dry_floor():
+def test_hydrostatic_initial_density_tait_rho0_g_h_and_dry_floor():
     p = make_particles([3.0, 1.0], [([0.0, 0.0], [1.0, 0.5])], 0.05, 2, 1000.0, 20.0, 7.0, 9.81)
     fluid = p.kind == 0
     deep = fluid & (p.pos[1] < 0.05)
@@ -60,7 +60,7 @@ def test_hydrostatic_initial_density_and_dry_floor():
     assert np.all(p.rho[~fluid & (p.pos[0] < 0) & (p.pos[1] < 0.2)] > 1000.0)
 
 
-def test_paper_convention_finest_row_by_axes():
+def test_woodgate_2013_table_1_finest_row_by_axes():
     """dp = 0.01 (17.8M particles) counted axis by axis: the lattice is a product of 1D ones."""
     dp, count, mass = min(table1())
     n = [fluid_block([0.0], [hi], dp, "paper")[0].shape[1] for hi in (3.0, 3.0, 2.0)]

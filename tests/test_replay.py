@@ -3,7 +3,9 @@ import os
 import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
 
+import meshio
 import numpy as np
 import pytest
 import zenoh
@@ -12,11 +14,12 @@ import schemas
 from services.cosim import transport
 from services.logs.export import export_csv, export_vtk
 from services.logs.info import info
-from services.logs.plot import plot
+from services.logs.plot import plot, time_histories
 from services.cosim.launcher import launch
 from services.logs.read import by_topic, records
 from services.logs.replay import replay_rotor, republish
 
+from conftest import check_png
 from test_cosim import rotor_scene
 
 
@@ -74,7 +77,7 @@ def test_ground_effect_sees_the_sph_surface_live_and_in_replay(tmp_path):
     assert run.bodies[0].state.x[2] == pytest.approx(res.final_state.position.z, rel=1e-9)
 
 
-def test_cli_replay_rotor_and_info_plot_export(rotor_log, tmp_path):
+def test_cli_replay_rotor_and_info_plot_export(rotor_log, tmp_path, saved_figures):
     env = dict(os.environ)
     r = subprocess.run([sys.executable, "-m", "services.cli", "replay", str(rotor_log), "--rotor",
                         "spool-down", "--param", "tau=0.2", "--param", "fraction=0.5", "--out",
@@ -84,11 +87,36 @@ def test_cli_replay_rotor_and_info_plot_export(rotor_log, tmp_path):
     assert "ditch.v1.BodyState" in text and "cube-drop-2d-rotor" in text
     files = plot(rotor_log, tmp_path / "plots")
     assert {f.name for f in files} >= {"body_height.png", "vertical_acceleration.png", "forces.png"}
-    assert all(f.stat().st_size > 5000 for f in files)
+    # each time history draws the logged channel itself (7 x 3.5 in at 110 dpi), in its colour
+    h = time_histories(records(rotor_log)[0])
+    drawn = {f.name: saved_figures[str(f)] for f in files
+             if [ax["xlabel"] for ax in saved_figures[str(f)]] == ["time [s]"]}
+    assert set(drawn) >= {"body_height.png", "vertical_acceleration.png", "forces.png"}
+    (height,) = drawn["body_height.png"]
+    ((_, t, z, colour),) = height["lines"]
+    assert np.array_equal(t, h["t"]) and np.array_equal(z, h["x"][:, 2]) and t.size > 100
+    ((_, _, az, _),) = drawn["vertical_acceleration.png"][0]["lines"]
+    assert np.array_equal(az, h["a"][:, 2])
+    (forces,) = drawn["forces.png"]
+    curves = {label: (x, y) for label, x, y, _ in forces["lines"]}
+    assert set(curves) == {"fluid", "rotor"}
+    assert np.array_equal(curves["rotor"][1], h["rotor_force"][:, 2] / 1e3)
+    assert np.array_equal(curves["fluid"][1], h["sph_force"][:, 2] / 1e3)
+    for name, axes in drawn.items():
+        # a line's colour shows unless a line drawn after it covers it (pitch under roll in
+        # this 2D run, both zero)
+        visible = [c for ax in axes for k, (_, x, y, c) in enumerate(ax["lines"])
+                   if x.size > 1 and not any(np.array_equal(y, later[2])
+                                             for later in ax["lines"][k + 1:])]
+        check_png(tmp_path / "plots" / name, 770, 385, visible)
     csvs = export_csv(rotor_log, tmp_path / "csv")
     assert {f.name for f in csvs} >= {"body_state.csv", "sph_loads.csv", "rotor_loads.csv"}
     vtks = export_vtk(rotor_log, tmp_path / "vtk")
-    assert vtks and "DATASET POLYDATA" in vtks[0].read_text()[:200]
+    frames, index = vtks[:-1], vtks[-1]  # VTK XML frames, then the ParaView collection
+    assert frames and index.name == "particles.pvd"
+    mesh = meshio.read(frames[0])
+    assert len(mesh.points) > 0 and {"pressure", "speed"} <= set(mesh.point_data)
+    assert [d.get("file") for d in ET.parse(index).iter("DataSet")] == [f.name for f in frames]
 
 
 @pytest.mark.slow

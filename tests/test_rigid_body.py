@@ -10,7 +10,7 @@ from rigid_body import quaternion as quat
 G = np.array([0.0, 0.0, -9.81])
 
 
-def test_free_fall_is_exact():
+def test_free_fall_x0_plus_v0_t_plus_g_t2_over_2_is_exact():
     body = make_body(box([1, 2, 3], 500.0))
     s = initial_state([0.0, 0.0, 10.0], v=[1.0, 0.0, 2.0])
     dt, n = 1e-3, 2000

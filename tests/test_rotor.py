@@ -20,7 +20,7 @@ def thrust(model, t=0.0, env=ENV):
     return f[2]
 
 
-def test_constant_fraction_and_the_two_thirds_cap():
+def test_14_cfr_29_563_constant_fraction_and_the_two_thirds_cap():
     assert thrust(make_model("constant-fraction", {})) == pytest.approx(2 / 3 * W, rel=1e-12)
     assert thrust(make_model("constant-fraction", {"fraction": 0.5})) == pytest.approx(0.5 * W, rel=1e-12)
     with pytest.raises(RotorModelError, match="exceeds the 2/3 of 14 CFR 29.563"):
@@ -32,12 +32,12 @@ def test_constant_fraction_and_the_two_thirds_cap():
 
 
 @pytest.mark.parametrize("z_over_r,factor", [(0.5, 1.3333), (0.75, 1.1250), (1.0, 1.0667), (2.0, 1.0159)])
-def test_cheeseman_bennett_reference_values(z_over_r, factor):
+def test_cheeseman_bennett_1955_ground_effect_reference_values(z_over_r, factor):
     assert ground_effect_factor(z_over_r, 0.3) == pytest.approx(factor, abs=5e-5)
     assert ground_effect_factor(z_over_r, 0.3) == pytest.approx(1 / (1 - (1 / (4 * z_over_r)) ** 2), rel=1e-12)
 
 
-def test_momentum_ground_effect_grows_near_the_water_and_is_clipped():
+def test_cheeseman_bennett_1955_momentum_ground_effect_grows_near_the_water_and_is_clipped():
     m = make_model("momentum-ground-effect", {"radius": 8.0, "fraction": 0.5})
     far = [thrust(m, env=Environment(hub_height=z, weight=W)) for z in (8.0, 16.0, 80.0, 800.0)]
     assert all(a > b for a, b in zip(far, far[1:]))           # falls off with z/R

@@ -19,13 +19,13 @@ F = -123.0
 GRAD = F * X_IJ
 
 
-def test_continuity_forms():
+def test_woodgate_2013_eq_17_and_19_continuity_forms():
     assert terms.continuity_mass(2.5, F * (V_IJ @ X_IJ)) == pytest.approx(2.5 * V_IJ @ GRAD)
     assert terms.continuity_volume(1010.0, 2.5, 990.0, F * (V_IJ @ X_IJ)) == pytest.approx(
         1010.0 * 2.5 / 990.0 * V_IJ @ GRAD)
 
 
-def test_density_diffusion_flows_from_dense_to_light():
+def test_molteni_colagrossi_2009_density_diffusion_flows_from_dense_to_light():
     # Molteni-Colagrossi: psi_ij = 2 (rho_j - rho_i) x_ji / (r2 + eta2)
     delta_h_c0, m_j, rho_i, rho_j = 0.1 * H * 30.0, 2.5, 1000.0, 1003.0
     psi = 2 * (rho_j - rho_i) * (-X_IJ) / (R2 + ETA2)
@@ -35,7 +35,7 @@ def test_density_diffusion_flows_from_dense_to_light():
     assert got > 0  # the lighter particle i gains density
 
 
-def test_hydrostatic_drho_matches_tait_column():
+def test_fourtakas_2019_hydrostatic_drho_matches_tait_column():
     rho0, c0, gamma = 1000.0, 40.0, 7.0
     b = tait_b(rho0, c0, gamma)
     g = np.array([0.0, -9.81])
@@ -48,7 +48,7 @@ def test_hydrostatic_drho_matches_tait_column():
     assert lin > 0
 
 
-def test_pressure_and_artificial_viscosity():
+def test_woodgate_2013_eq_29_pressure_and_monaghan_1992_artificial_viscosity():
     m_j, pi, pj = 2.5, 3e3 / 1000**2, 5e3 / 1010**2
     assert terms.pressure_coefficient(m_j, pi, pj) == pytest.approx(-m_j * (pi + pj))
     alpha, c0, rho_bar = 0.1, 30.0, 1005.0
@@ -61,7 +61,7 @@ def test_pressure_and_artificial_viscosity():
     assert terms.artificial_viscosity(alpha, c0, H, -vdotx, R2, ETA2, rho_bar)[0] == 0.0
 
 
-def test_laminar_viscosity_and_xsph():
+def test_lo_shao_2002_laminar_viscosity_and_monaghan_1989_xsph():
     nu, m_j, rho_i, rho_j = 1e-6, 2.5, 1000.0, 1010.0
     k = terms.laminar_viscosity(nu, m_j, rho_i, rho_j, F, R2, ETA2)
     hand = m_j * 4 * nu * (X_IJ @ GRAD) / ((rho_i + rho_j) * (R2 + ETA2))
@@ -71,7 +71,7 @@ def test_laminar_viscosity_and_xsph():
         eps * m_j * w / (0.5 * (rho_i + rho_j)))
 
 
-def test_tait_eos():
+def test_tait_eos_woodgate_2013_eq_36_37_and_c2_equals_dp_drho():
     rho0, c0, gamma = 1000.0, 40.0, 7.0
     b = tait_b(rho0, c0, gamma)
     assert b == pytest.approx(c0**2 * rho0 / gamma)
@@ -86,7 +86,7 @@ def test_tait_eos():
         pytest.approx(rho0 * 9.81 * 2.0)
 
 
-def test_time_step_limits():
+def test_monaghan_kos_1999_time_step_limits():
     h, cfl = 0.01, 0.2
     dt, name = time_step(h, cfl, c_max=30.0, a2max=1e12, v2max=4.0, mumax=1.0)
     assert name == "force" and dt == pytest.approx(cfl * math.sqrt(h / 1e6))

@@ -11,6 +11,8 @@ from services.assemble.run import build_run
 from services.validation.sweep import observed_order, plot, run_all, table, write_record
 from sph_engine.diagnostics import monitors
 
+from conftest import check_png
+
 
 def test_observed_order_of_a_power_law():
     runs = [{"dp": dp, "error": 3.0 * dp ** 2} for dp in (0.1, 0.05, 0.025)]
@@ -18,7 +20,7 @@ def test_observed_order_of_a_power_law():
     assert math.isnan(observed_order([{"dp": 0.1, "error": 0.0}]))
 
 
-def test_all_with_a_tight_budget_runs_coarse_only_and_records(tmp_path):
+def test_all_with_a_tight_budget_runs_coarse_only_and_records(tmp_path, saved_figures):
     res = run_all(budget_s=1.0, cases=["hydrostatic", "buoyancy-tables"])
     hyd = res["cases"][0]
     assert [r["dp"] for r in hyd["runs"]] == [0.04]
@@ -28,7 +30,15 @@ def test_all_with_a_tight_budget_runs_coarse_only_and_records(tmp_path):
     assert json.loads((tmp_path / "v.json").read_text())["cases"][1]["case"] == "buoyancy-tables"
     assert "hydrostatic" in table(res)
     plot(res, tmp_path / "v.png")
-    assert (tmp_path / "v.png").stat().st_size > 5000
+    # the figure shows error against wall time for the cases with a resolution ladder: here
+    # hydrostatic's one run (buoyancy-tables counts, it has no ladder and no line)
+    (ax,) = saved_figures[str(tmp_path / "v.png")]
+    ((label, x, y, colour),) = ax["lines"]
+    (run,) = hyd["runs"]
+    assert label == "hydrostatic (order nan)"
+    assert x.tolist() == [run["wall_s"]] and y.tolist() == [run["error"]]
+    assert ax["xlabel"].startswith("wall time") and ax["ylabel"].startswith("error")
+    check_png(tmp_path / "v.png", 900, 600, [colour])  # 7.5 x 5 in at 120 dpi
 
 
 def test_monitors_count_leaks_and_fluid_inside_bodies():
@@ -44,7 +54,7 @@ def test_monitors_count_leaks_and_fluid_inside_bodies():
     assert m1["kinetic"] == 0.0 and m1["potential"] > 0
 
 
-def test_dam_break_error_against_the_reference_and_its_release_shift():
+def test_martin_moyce_1952_front_error_against_the_reference_and_its_release_shift():
     """The front metric: a front that follows the experiment exactly scores 0; the same front
     run 0.175 earlier scores > 0 raw and 0 with the release shift; a front 10 % ahead scores 0.1."""
     from services.validation.common import reference_csv
