@@ -122,6 +122,17 @@ def rotor_scene(tmp_path, base="floating-cube-2d", fraction=0.3, model="constant
     return str(f)
 
 
+def _steps_on_disk(log_file) -> int:
+    """Body states the recorder has flushed so far (the file is still being written)."""
+    if not log_file.is_file():
+        return 0
+    try:
+        log, _ = read_log(log_file, indexed=False)
+    except Exception:
+        return 0
+    return len(next((v for k, v in log.items() if k.endswith("/body/state")), []))
+
+
 def _run_and_hurt(tmp_path, victim, sig, deadline_s=10.0):
     out = tmp_path / victim
     box = {}
@@ -130,19 +141,36 @@ def _run_and_hurt(tmp_path, victim, sig, deadline_s=10.0):
         scene, {"sph.dp": 1.0, "time.end": 30.0}, out_dir=str(out), quiet=True,
         deadline_s=deadline_s)))
     th.start()
-    pids = None
-    t_end = time.monotonic() + 60
-    while time.monotonic() < t_end and pids is None:
-        files = list(out.glob("*/pids.json"))
-        if files:
-            pids = json.loads(files[0].read_text())
-        time.sleep(0.1)
-    assert pids, "the launcher did not start its services"
-    time.sleep(4.0)  # well into the run (and past a recorder flush)
-    os.kill(pids[victim], sig)
-    t_kill = time.monotonic()
-    th.join(60)
-    elapsed = time.monotonic() - t_kill
+    pids, hurt = None, False
+    try:
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end and pids is None:
+            files = list(out.glob("*/pids.json"))
+            if files:
+                pids = json.loads(files[0].read_text())
+            time.sleep(0.1)
+        assert pids, "the launcher did not start its services"
+        # well into the run: the recorder has flushed at least 20 body states. Start-up takes
+        # 2 s on a quiet machine with a warm numba cache and minutes on a loaded one compiling
+        # (the launcher allows 300 s for the first step), so a fixed wait would hit step 0.
+        log_file = next(out.glob("*/pids.json")).with_name("run.mcap")  # the recorder makes it
+        t_end = time.monotonic() + 300
+        while time.monotonic() < t_end and _steps_on_disk(log_file) < 20 and th.is_alive():
+            time.sleep(0.2)
+        assert _steps_on_disk(log_file) >= 20, "the run did not reach step 20"
+        os.kill(pids[victim], sig)
+        hurt = True
+        t_kill = time.monotonic()
+        th.join(60)
+        elapsed = time.monotonic() - t_kill
+    finally:
+        if not hurt and pids:  # the test failed before the kill: leave no run behind
+            for pid in pids.values():
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            th.join(30)
     res = box["res"]
     return res, elapsed, pids
 
