@@ -181,8 +181,9 @@ class Box(Shape):
 
     def __init__(self, dim, size):
         size = tuple(float(s) for s in size)
-        if any(not s > 0 for s in size):
-            raise ShapeError("size", f"must be positive, got {list(size)}")
+        for i, s in enumerate(size):
+            if not s > 0:
+                raise ShapeError(f"size[{i}]", f"must be positive, got {s}")
         super().__init__(dim, size=size)
         self.half = 0.5 * np.asarray(size)
 

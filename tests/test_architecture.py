@@ -1,4 +1,4 @@
-"""The import rules of the house (DESIGN.md section 2), checked on the source: imports flow
+"""The import rules of the house (README, "The services"), checked on the source: imports flow
 scene -> assemble -> cosim -> logs / validation -> cli, the physics packages never import
 services/ (nor the engine schemas/, zenoh or mcap), there is no import cycle, and the body and
 rotor services run without loading the SPH engine."""

@@ -87,9 +87,11 @@ def test_validate_with_set_prints_the_override_and_exit_0_when_the_gate_passes()
     r = ditch("validate", "hydrostatic", "--dp", "0.05", "--set", "boundary.method=mdbc")
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
+    from services.validation.registry import cases
     assert lines[:3] == ["hydrostatic: p = rho0 g (H - z)",
-                         "gate: RMS pressure error <= 2% of rho0 g H, mass exact",
+                         f"gate: {cases()['hydrostatic'].gate}",
                          "with boundary.method = 'mdbc'"]
+    assert "RMS pressure error <= 2% of rho0 g H" in lines[1] and "sum m / rho" in lines[1]
     assert lines[3].split() == ["dp", "[m]", "particles", "steps", "wall", "[s]", "error", "result"]
     dp, particles, steps, wall_s, error, result = lines[4].split()
     assert (dp, result) == ("0.05", "pass") and int(particles) > 0 and int(steps) > 0
@@ -97,3 +99,21 @@ def test_validate_with_set_prints_the_override_and_exit_0_when_the_gate_passes()
     assert lines[5:] == ["PASSED"]
     bad = ditch("validate", "--all", "--set", "sph.alpha=0.1")
     assert bad.returncode == 2 and "--set applies to one CASE" in bad.stderr
+
+
+def test_validate_at_a_resolution_too_coarse_for_the_case_says_so(capsys):
+    """hydrostatic at dp = 0.2 has no particle 3h from the walls: exit 2 and the reason, not a
+    NaN error reported as a failed gate."""
+    assert main(["validate", "hydrostatic", "--dp", "0.2"]) == 2
+    err = capsys.readouterr().err
+    assert "too coarse" in err and "dp = 0.2" in err
+
+
+def test_validate_help_lists_every_registered_case(capsys):
+    from services.validation.registry import cases
+    import pytest
+    with pytest.raises(SystemExit):
+        main(["validate", "--help"])
+    out = capsys.readouterr().out
+    for name, c in cases().items():
+        assert name in out and c.summary in out

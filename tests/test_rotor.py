@@ -1,4 +1,5 @@
-"""Rotor models against reference README section 7, the 2/3 cap, and plugins."""
+"""Rotor models against momentum theory and Cheeseman & Bennett (1955), the 2/3 cap of 14 CFR
+29.563, and plugins."""
 import math
 import os
 import subprocess

@@ -179,3 +179,19 @@ def test_a_sphere_drops_in_3d_and_the_guard_watches_it():
     from sph_engine.solver import advance
     advance(run, scene.time.end)
     assert run.step > 0 and np.all(np.isfinite(run.p.pos[:, run.p.kind == BODY]))
+
+
+@pytest.mark.parametrize("fill", ["exact", "paper"])
+@pytest.mark.parametrize("body", [
+    {"shape": "circle", "radius": 0.2, "center": [1.0, 0.4], "density": 500.0},
+    {"shape": "box", "size": [0.4, 0.3], "center": [1.0, 0.4], "density": 500.0}])
+def test_no_fluid_particle_sits_on_a_body_particle(fill, body):
+    """The fluid a body displaces is exactly the lattice points it claims: with the paper's
+    fill its particles lie up to dp/2 outside its surface, and fluid there must go too."""
+    from scipy.spatial import cKDTree
+    scene = parse_scene(scene_2d(body) | {"boundary": {"fill": fill}}, "t.toml")
+    run = build_run(scene)
+    fluid = run.p.pos[:, run.p.kind == FLUID].T
+    solid = run.p.pos[:, run.p.kind == BODY].T
+    d, _ = cKDTree(solid).query(fluid)
+    assert d.min() > 0.25 * scene.sph.dp, d.min()

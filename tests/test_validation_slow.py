@@ -22,8 +22,8 @@ def sph_volume(run) -> float:
 
 def test_hydrostatic_pressure_rho0_g_h_gate(monkeypatch):
     """p = rho0 g (H - z) within the gate at dp = 0.04 and 0.02, and the water's mass kept.
-    Particle masses are constants, so the case's own `mass_conserved` (the mass array's sum
-    against its start) cannot fail. What can: the tank is closed and the water still, so its
+    Particle masses are constants, so a mass array's sum against its start cannot fail. What
+    can (and what the case now gates on as well): the tank is closed and the water still, so its
     volume is fixed, and mass = int rho dV is conserved only if the volume its densities imply,
     sum m / rho, stays put; density diffusion or the wall densities adding or removing density
     show there. Bound: 1e-4, the relative density change of a pressure error of 2 % of
@@ -59,7 +59,8 @@ def test_martin_moyce_1952_front_leads_experiment_and_respects_shallow_water_spe
 
 
 def test_martin_moyce_1952_front_leads_like_established_codes_at_T2(dam_break):
-    """Reference README section 3: two established SPH codes at ~33 particles across led the
+    """The project's reference data (PySPH, DualSPHysics, SPlisHSPlasH run on Martin & Moyce): two
+    established SPH codes at ~33 particles across led the
     experiment by 12-14 % at T = 2; at 33 across we must lead by as much, not less, not more."""
     run = next(r for r in dam_break["runs"] if r["particles_across"] == 33)
     assert 0.12 <= run["lead_at_T2"] <= 0.14, run

@@ -41,7 +41,10 @@ def add_bodies(scene: Scene, p: Particles, link_factory=None):
         offsets, normals = body_particles(cfg, scene, layers, state)
         local = rot.T @ (p.pos[:, fluid] - np.asarray(x)[:, None])
         inside = np.zeros(p.n, bool)
-        inside[np.flatnonzero(fluid)] = cfg.shape.inside(local)
+        # the fluid the body displaces: the lattice points inside it; with the paper's fill its
+        # particles also sit up to dp/2 outside the surface, where fluid points would coincide
+        claim = 0.0 if scene.boundary.fill == "exact" else -(0.5 + 1e-9) * o.dp
+        inside[np.flatnonzero(fluid)] = cfg.shape.inside(local, claim)
         keep &= ~inside
         geom = BodyParticles(offsets, normals, next_pid)
         pos = np.asarray(rot) @ offsets + np.asarray(x)[:, None]

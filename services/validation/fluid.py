@@ -7,12 +7,25 @@ import numpy as np
 
 from sph_engine.kinds import FLUID
 
+from ..assemble.run import build_run
+from ..scene import SceneError
 from .common import case_scene, reference_csv, row, timed_run
 from .registry import case
 
 
 # --- hydrostatic tank: p = rho0 g (H - z) from a Tait-consistent start --------------------------
 HYDROSTATIC_GATE = 0.02
+# Particle masses never change, so "mass conserved" must be read from the densities: in a closed
+# tank of still water the volume they imply, sum m / rho, is fixed, and it drifts only if density
+# diffusion or the walls add or remove density. 1e-4 is the density change of a pressure error
+# of the gate (2 % of rho0 g H) at c0 = 10 sqrt(2 g H): 0.02 g H / c0^2.
+HYDROSTATIC_VOLUME_GATE = 1e-4
+
+
+def fluid_volume(run) -> float:
+    """The water's volume implied by its densities, sum over fluid particles of m / rho."""
+    f = run.p.kind == FLUID
+    return float((run.p.mass[f] / run.p.rho[f]).sum())
 
 
 def hydrostatic_error(run, depth: float, width: float) -> float:
@@ -23,13 +36,18 @@ def hydrostatic_error(run, depth: float, width: float) -> float:
     keep = (p.kind == FLUID) & (z > 3 * o.h) & (z < depth - 3 * o.h)
     for d in range(p.dim - 1):
         keep &= (p.pos[d] > 3 * o.h) & (p.pos[d] < width - 3 * o.h)
+    if not keep.any():
+        raise SceneError(f"hydrostatic: dp = {o.dp:g} m is too coarse for this tank: no fluid "
+                         f"particle lies 3h = {3 * o.h:g} m from its walls and surface; use a "
+                         f"smaller dp")
     pressure = run.b * ((p.rho[keep] / o.rho0) ** o.gamma - 1.0)  # Tait, paper eq. 36
     ref = o.rho0 * g * (depth - z[keep])
     return float(np.sqrt(np.mean((pressure - ref) ** 2)) / (o.rho0 * g * depth))
 
 
 @case(name="hydrostatic", scene="hydrostatic-2d", reference="p = rho0 g (H - z)",
-      gate=f"RMS pressure error <= {HYDROSTATIC_GATE:.0%} of rho0 g H, mass exact",
+      gate=f"RMS pressure error <= {HYDROSTATIC_GATE:.0%} of rho0 g H; water volume from the "
+           f"densities (sum m / rho) within {HYDROSTATIC_VOLUME_GATE:g} of its start",
       dps=(0.04, 0.02), ladder=(0.04, 0.02, 0.01), dim=2,
       summary="still water: pressure against rho0 g (H - z), mass conservation")
 def hydrostatic(dps, quiet=False, overrides=None, plot=None) -> dict:
@@ -37,12 +55,14 @@ def hydrostatic(dps, quiet=False, overrides=None, plot=None) -> dict:
     for dp in dps:
         scene = case_scene("hydrostatic-2d", dp, overrides)
         depth = scene.fluid[0].max[-1]
+        v0 = fluid_volume(build_run(scene))
         run, compile_s = timed_run(scene, quiet=quiet)
         err = hydrostatic_error(run, depth, scene.tank_size[0])
         fluid = run.p.kind == FLUID
-        mass_exact = float(run.p.mass.sum()) == run.mass0
-        runs.append(row(scene, run, compile_s, err, err <= HYDROSTATIC_GATE and mass_exact,
-                         mass_conserved=mass_exact, fluid_particles=int(fluid.sum()),
+        drift = abs(fluid_volume(run) / v0 - 1.0)
+        runs.append(row(scene, run, compile_s, err,
+                        err <= HYDROSTATIC_GATE and drift <= HYDROSTATIC_VOLUME_GATE,
+                        volume_drift=drift, fluid_particles=int(fluid.sum()),
                          max_speed=float(np.abs(run.p.vel[:, fluid]).max())))
     return {"runs": runs, "passed": all(r["passed"] for r in runs)}
 
