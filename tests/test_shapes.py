@@ -195,3 +195,12 @@ def test_no_fluid_particle_sits_on_a_body_particle(fill, body):
     solid = run.p.pos[:, run.p.kind == BODY].T
     d, _ = cKDTree(solid).query(fluid)
     assert d.min() > 0.25 * scene.sph.dp, d.min()
+
+
+def test_a_pitched_body_must_fit_the_tank_as_it_starts():
+    """A 1.8 m long plate fits the 2 m tank level, not pitched by 60 degrees (it would reach
+    0.9 sin 60 = 0.78 m below its centre at 0.7 m: through the floor)."""
+    body = {"shape": "box", "size": [1.8, 0.1], "center": [1.0, 0.7], "density": 500.0}
+    parse_scene(scene_2d(body), "t.toml")
+    with pytest.raises(SceneError, match="does not fit in the tank along axis"):
+        parse_scene(scene_2d(body | {"pitch": 60.0}), "t.toml")

@@ -231,6 +231,24 @@ def _parse_shape(src, path, b, dim):
         raise _err(src, f"{path}.{e.key}", str(e)) from None
 
 
+def _pitched_bounds(bounds, pitch_deg: float):
+    """The box around a shape's bounds after its initial nose-up pitch (about +y; in 2D the
+    (x, z) plane), so a pitched body is checked against the tank as it will start."""
+    lo, hi = (list(map(float, v)) for v in bounds)
+    if not pitch_deg:
+        return lo, hi
+    a = math.radians(pitch_deg)
+    c, s = math.cos(a), math.sin(a)
+    ix, iz = 0, len(lo) - 1  # x and the vertical axis turn; y (3D) does not
+    xs, zs = [], []
+    for x in (lo[ix], hi[ix]):
+        for z in (lo[iz], hi[iz]):
+            xs.append(c * x + s * z)   # R_y(pitch) (x, z): x' = x c + z s, z' = -x s + z c
+            zs.append(-s * x + c * z)
+    lo[ix], hi[ix], lo[iz], hi[iz] = min(xs), max(xs), min(zs), max(zs)
+    return lo, hi
+
+
 _BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)}  # every shape takes these
 
 
@@ -247,7 +265,11 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
         if "center" not in b:
             raise _err(src, f"{path}.center", "missing (required)")
         center = _vector(src, f"{path}.center", b["center"], dim)
-        lo, hi = shape.bounds
+        pitch = b.get("pitch", 0.0)
+        if isinstance(pitch, bool) or not isinstance(pitch, (int, float)):
+            raise _err(src, f"{path}.pitch", f"expected a number of degrees, got {pitch!r}")
+        # (2D: the body turns by minus the pitch about +y, as assemble/bodies.py places it)
+        lo, hi = _pitched_bounds(shape.bounds, float(pitch) if dim == 3 else -float(pitch))
         for d in range(dim):
             if center[d] + lo[d] < 0 or center[d] + hi[d] > (tank_size[d] if d < dim - 1 else math.inf):
                 raise _err(src, path, f"the body does not fit in the tank along axis {d}")
@@ -262,9 +284,6 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
         added = _scalar(src, f"{path}.added_mass", b.get("added_mass", 0.0), float)
         if added < 0:
             raise _err(src, f"{path}.added_mass", f"must be >= 0, got {added}")
-        pitch = b.get("pitch", 0.0)
-        if isinstance(pitch, bool) or not isinstance(pitch, (int, float)):
-            raise _err(src, f"{path}.pitch", f"expected a number of degrees, got {pitch!r}")
         inertia = ()
         if "inertia" in b:
             inertia = _vector(src, f"{path}.inertia", b["inertia"])
