@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .eos import pressure_field
 from .particles import FILLS, _grid_points, cells_per_axis
 
 
@@ -151,7 +152,7 @@ def skin_pressure(rho, pid, first_pid, patch_idx, n_patches, rho0, b, gamma):
     eq. 36; DBC body particles carry the fluid pressure at the wall)."""
     k = pid - first_pid
     sel = (k >= 0) & (k < patch_idx.size)
-    p = b * ((rho[sel] / rho0) ** gamma - 1.0)
+    p = pressure_field(rho[sel], rho0, b, gamma)
     ids = patch_idx[k[sel]]
     return np.bincount(ids, weights=p, minlength=n_patches) / np.maximum(
         np.bincount(ids, minlength=n_patches), 1)

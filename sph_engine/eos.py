@@ -17,6 +17,12 @@ def tait_pressure(rho, rho0, b, gamma):
     return b * (r**gamma - 1.0)
 
 
+def pressure_field(rho, rho0, b, gamma):
+    """P = B [(rho/rho0)^gamma - 1] (paper eq. 36) of a density array, with numpy: what outputs
+    and diagnostics report (the time step uses tait_pressure inside the compiled loops)."""
+    return b * ((rho / rho0) ** gamma - 1.0)
+
+
 @njit(cache=True)
 def sound_speed(rho, rho0, c0, gamma):
     """c = c0 (rho/rho0)^((gamma-1)/2), from c^2 = dP/drho."""

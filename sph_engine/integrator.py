@@ -6,11 +6,10 @@ their density, which is clamped at rho0 from below so a wall never pulls fluid i
 (DualSPHysics does the same).
 """
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
-
-from typing import NamedTuple
 
 from .eos import tait_pressure
 from .kinds import FLUID

@@ -27,8 +27,6 @@ from .terms import (artificial_viscosity, continuity_mass, continuity_volume, de
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient, repulsive_epsilon,
                     repulsive_force, xsph_coefficient)
 
-
-
 # indices into the float parameter vector prm
 P_H, P_INV_H, P_ALPHA_K, P_SUPPORT2, P_ETA2, P_C0, P_RHO0, P_VISC, P_DELTA_H_C0, P_XSPH, \
     P_GX, P_GY, P_GZ, P_GAMMA, P_DP, P_SWL, P_DEPTH = range(17)

@@ -33,8 +33,8 @@ from typing import ClassVar
 import numpy as np
 
 REQUIRED = object()
-# kinds of scene values a shape may declare (the scene parser checks them, naming the key)
-KEY_KINDS = ("vector", "vector3", "positive", "string", "file", "units", "points")
+# kinds of scene values a shape may declare (services/scene/parse.py checks them, naming the
+# key): "vector" (dim numbers), "vector3", "positive", "string", "file", "units"
 
 
 class ShapeError(ValueError):
@@ -63,6 +63,27 @@ def _positive_definite(inertia, key="inertia"):
     if np.any(np.linalg.eigvalsh(i) <= 0):
         raise ShapeError(key, "must be positive definite")
     return i
+
+
+def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
+    """Attitude (w, x, y, z) of an initial nose-up pitch: x runs forward to aft, so nose-up is a
+    positive rotation about +y. In 2D the body turns the (x, z) plane the other way (a 2D angle
+    is minus the pitch about +y). The one place this convention lives."""
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_euler("y", deg if dim == 3 else -deg, degrees=True).as_quat(scalar_first=True)
+
+
+def pitch_rotation(deg: float, dim: int) -> np.ndarray:
+    """The (dim, dim) rotation of that pitch (2D: the (x, z) block)."""
+    from scipy.spatial.transform import Rotation
+    r = Rotation.from_quat(pitch_quaternion(deg, dim), scalar_first=True).as_matrix()
+    return r if dim == 3 else np.ascontiguousarray(r[np.ix_([0, 2], [0, 2])])
+
+
+def to_3d(v, dim: int, depth: float = 1.0) -> tuple:
+    """A 2D (x, z) body-axes vector as 3D (x, depth, z); 3D as it is."""
+    v = [float(c) for c in v]
+    return (v[0], depth, v[1]) if dim == 2 else tuple(v)
 
 
 def lattice(lo, hi, dp, fill):
@@ -116,6 +137,16 @@ class Shape:
     def bounds(self):
         raise NotImplementedError
 
+    def corners(self) -> np.ndarray:
+        """The 2^dim corners of the bounding box (dim, 2^dim), body axes."""
+        lo, hi = (np.asarray(b, float) for b in self.bounds)
+        return np.stack([m.ravel() for m in np.meshgrid(*zip(lo, hi), indexing="ij")])
+
+    def bounds_at(self, rot):
+        """(lo, hi) of the box around the bounding box turned by rot (e.g. the initial pitch)."""
+        c = np.asarray(rot, float) @ self.corners()
+        return c.min(axis=1), c.max(axis=1)
+
     @property
     def extents(self) -> tuple:
         lo, hi = self.bounds
@@ -141,10 +172,8 @@ class Shape:
         axes: points inside within `layers` dp of the surface (exact) or within dp/2 (paper)."""
         center = np.zeros(self.dim) if center is None else np.asarray(center, float)
         rot = np.eye(self.dim) if rot is None else np.asarray(rot, float)
-        lo, hi = (np.asarray(b, float) for b in self.bounds)
-        corners = np.stack([m.ravel() for m in np.meshgrid(*zip(lo, hi), indexing="ij")])
-        world = center[:, None] + rot @ corners
-        pts = lattice(world.min(1) - 2 * dp, world.max(1) + 2 * dp, dp, fill)
+        lo, hi = self.bounds_at(rot)
+        pts = lattice(center + lo - 2 * dp, center + hi + 2 * dp, dp, fill)
         local = rot.T @ (pts - center[:, None])
         d, n = self.surface(local)
         keep = ((d < 0) & (d >= -layers * dp)) if fill == "exact" else (np.abs(d) <= 0.5 * dp)
@@ -166,11 +195,6 @@ class Shape:
         i = self.uniform_inertia(mass) if inertia is None or len(inertia) == 0 \
             else _positive_definite(np.reshape(inertia, (3, 3)) if len(inertia) == 9 else inertia)
         return rigid_body.MassProperties(float(mass), np.zeros(3), np.asarray(i, float))
-
-
-def _to3(v, dim):
-    """A 2D (x, z) vector as 3D (x, 0, z)."""
-    return (v[0], 1.0, v[1]) if dim == 2 else tuple(v)
 
 
 @register
@@ -217,7 +241,7 @@ class Box(Shape):
 
     def uniform_inertia(self, mass):
         import rigid_body
-        return rigid_body.box(_to3(self.values["size"], self.dim), mass).inertia
+        return rigid_body.box(to_3d(self.values["size"], self.dim), mass).inertia
 
 
 class _Ball(Shape):

@@ -4,18 +4,11 @@ and rotor services use it without loading the SPH engine."""
 import numpy as np
 
 import rigid_body
-from sph_engine.shapes import ShapeError
+from sph_engine.shapes import ShapeError, pitch_quaternion
 
 from ..scene import BodyConfig, SceneError
 
 DOF_2D = {"x": "x", "z": "z", "rotation": "pitch"}
-
-
-def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
-    """Nose-up pitch: x forward-to-aft means nose-up is a positive rotation about +y. In 2D the
-    scene's pitch turns the (x, z) plane the other way (a 2D angle is minus the pitch about +y)."""
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_euler("y", deg if dim == 3 else -deg, degrees=True).as_quat(scalar_first=True)
 
 
 def rigid_body_of(cfg: BodyConfig, dim: int):

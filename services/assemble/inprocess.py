@@ -38,19 +38,36 @@ def summary(run: Run) -> str:
     ])
 
 
-def run_scene(scene: Scene, stream=sys.stderr) -> Run:
-    """Build and run a scene to its end time with a progress line; returns the finished run."""
+def timed_run(scene: Scene, on_output=None, output_dt=None, quiet=False, label=None,
+              stream=sys.stderr, before_stepping=None):
+    """Build and run a scene to its end; returns (run, first_step_s). The first step (compiling,
+    or loading the numba cache) is timed apart from the stepping; before_stepping(run) is
+    called between them."""
     run = build_run(scene)
     t0 = time.perf_counter()
-    advance(run, scene.time.end, max_steps=1)  # compile (or load from cache) outside the timing
-    run.stats["first_step_s"] = time.perf_counter() - t0
+    advance(run, scene.time.end, max_steps=1, on_output=on_output, output_dt=output_dt)
+    first_step_s = time.perf_counter() - t0
     run.wall_s, run.wall_steps = 0.0, 0
-    inside = inside_bodies(scene, run.bodies, scene.sph.dp)
-    run.stats["monitors"] = [monitors(run, scene.tank_size, inside)]
-    bar = Progress(scene.time.end, stream)
-    advance(run, scene.time.end, progress=bar, output_dt=scene.time.output_every,
-            on_output=lambda r: None)
-    run.stats["monitors"].append(monitors(run, scene.tank_size, inside))
-    bar(run)
-    bar.done()
+    if before_stepping is not None:
+        before_stepping(run)
+    label = f"{scene.name} dp={scene.sph.dp:g} " if label is None else label
+    bar = None if quiet else Progress(scene.time.end, stream, label=label)
+    advance(run, scene.time.end, on_output=on_output, output_dt=output_dt, progress=bar)
+    if bar is not None:
+        bar(run)
+        bar.done()
+    return run, first_step_s
+
+
+def run_scene(scene: Scene, stream=sys.stderr) -> Run:
+    """Build and run a scene to its end time with a progress line and the conservation
+    monitors at start and end; returns the finished run."""
+    inside = []
+
+    def start(run):
+        inside.append(inside_bodies(scene, run.bodies, scene.sph.dp))
+        run.stats["monitors"] = [monitors(run, scene.tank_size, inside[0])]
+    run, first_step_s = timed_run(scene, label="", stream=stream, before_stepping=start)
+    run.stats["first_step_s"] = first_step_s
+    run.stats["monitors"].append(monitors(run, scene.tank_size, inside[0]))
     return run

@@ -6,6 +6,7 @@ import numpy as np
 
 import rigid_body
 import schemas
+from sph_engine.shapes import to_3d
 
 from ..assemble.bodies import accelerometer_points, rigid_body_of
 from ..assemble.link import angular_velocity_world, body_loads, gravity_3d
@@ -37,12 +38,6 @@ SHAPE_COLOR = (0.95, 0.55, 0.1, 0.85)  # orange, slightly see-through: fluid ins
 
 def _identity(pose):
     pose.orientation.w = 1.0  # an unset quaternion is all zeros, not the identity
-
-
-def _to3(v, dim, depth=DEPTH_2D):
-    """A body-axes 2D (x, z) vector as 3D (x, depth, z)."""
-    v = [float(c) for c in v]
-    return (v[0], depth, v[1]) if dim == 2 else tuple(v)
 
 
 def scene_message(shape, dim: int, name: str = "body"):
@@ -80,8 +75,8 @@ def scene_message(shape, dim: int, name: str = "body"):
         lo, hi = (np.asarray(b, float) for b in shape.bounds)
         cube = e.cubes.add()
         _identity(cube.pose)
-        cube.pose.position.x, cube.pose.position.y, cube.pose.position.z = _to3(0.5 * (lo + hi), dim, 0.0)
-        cube.size.x, cube.size.y, cube.size.z = _to3(hi - lo, dim)
+        cube.pose.position.x, cube.pose.position.y, cube.pose.position.z = to_3d(0.5 * (lo + hi), dim, 0.0)
+        cube.size.x, cube.size.y, cube.size.z = to_3d(hi - lo, dim, DEPTH_2D)
         cube.color.r, cube.color.g, cube.color.b, cube.color.a = SHAPE_COLOR
         drawn = "cube" if kind == "box" else "bounding box"
     e.metadata.add(key="shape", value=kind)

@@ -5,6 +5,7 @@ import time
 import numpy as np
 
 import schemas
+from sph_engine.eos import pressure_field
 from sph_engine.kinds import FLUID
 from sph_engine.solver import StabilityError, advance
 
@@ -79,7 +80,7 @@ def point_cloud(run):
         pts[:, 0], pts[:, 2] = p.pos[0, fluid], p.pos[1, fluid]
     else:
         pts[:, :3] = p.pos[:, fluid].T
-    pts[:, 3] = run.b * ((p.rho[fluid] / o.rho0) ** o.gamma - 1.0)
+    pts[:, 3] = pressure_field(p.rho[fluid], o.rho0, run.b, o.gamma)
     pts[:, 4] = np.sqrt((p.vel[:, fluid] ** 2).sum(axis=0))
     msg = PointCloud(frame_id="world", point_stride=pts.itemsize * pts.shape[1], data=pts.tobytes())
     msg.pose.orientation.w = 1.0  # an unset quaternion is all zeros, not the identity

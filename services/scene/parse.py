@@ -11,7 +11,7 @@ from typing import Optional
 from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, KERNELS,
                                 NEIGHBOURS, VISCOSITY, SPHOptions)
 from sph_engine.particles import FILLS
-from sph_engine.shapes import SHAPES, ShapeError
+from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
 
 from .model import (DOFS, LATTICES, BodyConfig, Boundary, FluidBlock, RotorConfig, Scene,
                     SceneError, TimeConfig)
@@ -198,10 +198,6 @@ def _shape_value(src, path, kind, value, dim):
         if v <= 0:
             raise _err(src, path, f"must be positive, got {v}")
         return v
-    if kind == "points":
-        if not isinstance(value, list) or len(value) < 3:
-            raise _err(src, path, f"expected a list of at least 3 points, got {value!r}")
-        return tuple(_vector(src, f"{path}[{i}]", v, dim) for i, v in enumerate(value))
     if kind == "units":
         from sph_engine.mesh_particles import UNITS
         return _scalar(src, path, value, str, tuple(UNITS))
@@ -231,24 +227,6 @@ def _parse_shape(src, path, b, dim):
         raise _err(src, f"{path}.{e.key}", str(e)) from None
 
 
-def _pitched_bounds(bounds, pitch_deg: float):
-    """The box around a shape's bounds after its initial nose-up pitch (about +y; in 2D the
-    (x, z) plane), so a pitched body is checked against the tank as it will start."""
-    lo, hi = (list(map(float, v)) for v in bounds)
-    if not pitch_deg:
-        return lo, hi
-    a = math.radians(pitch_deg)
-    c, s = math.cos(a), math.sin(a)
-    ix, iz = 0, len(lo) - 1  # x and the vertical axis turn; y (3D) does not
-    xs, zs = [], []
-    for x in (lo[ix], hi[ix]):
-        for z in (lo[iz], hi[iz]):
-            xs.append(c * x + s * z)   # R_y(pitch) (x, z): x' = x c + z s, z' = -x s + z c
-            zs.append(-s * x + c * z)
-    lo[ix], hi[ix], lo[iz], hi[iz] = min(xs), max(xs), min(zs), max(zs)
-    return lo, hi
-
-
 _BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)}  # every shape takes these
 
 
@@ -268,8 +246,7 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
         pitch = b.get("pitch", 0.0)
         if isinstance(pitch, bool) or not isinstance(pitch, (int, float)):
             raise _err(src, f"{path}.pitch", f"expected a number of degrees, got {pitch!r}")
-        # (2D: the body turns by minus the pitch about +y, as assemble/bodies.py places it)
-        lo, hi = _pitched_bounds(shape.bounds, float(pitch) if dim == 3 else -float(pitch))
+        lo, hi = shape.bounds_at(pitch_rotation(float(pitch), dim))  # as it will start
         for d in range(dim):
             if center[d] + lo[d] < 0 or center[d] + hi[d] > (tank_size[d] if d < dim - 1 else math.inf):
                 raise _err(src, path, f"the body does not fit in the tank along axis {d}")

@@ -8,7 +8,8 @@ from sph_engine.bodies import box_surface, displaced_count
 from sph_engine.diagnostics import free_surface_level
 from sph_engine.particles import fluid_block
 
-from .common import case_scene, reference_csv, row, timed_run
+from ..assemble.inprocess import timed_run
+from .common import case_scene, reference_csv, row
 from .registry import case
 
 # --- paper Tables 2 and 3: lattice buoyancy -------------------------------------------------

@@ -1,14 +1,9 @@
-"""What every validation case shares: its scene at a resolution, a timed run with progress, the
-result row, reference tables, and the text table of a result."""
-import time
+"""What every validation case shares: its scene at a resolution, the result row, reference
+tables, and the text table of a result (the timed run is assemble.inprocess.timed_run)."""
 from importlib import resources
 
 import numpy as np
 
-from sph_engine.solver import advance
-
-from ..assemble.progress import Progress
-from ..assemble.run import build_run
 from ..scene import load_scene
 
 
@@ -27,22 +22,6 @@ def reference_csv(name: str) -> dict:
 def case_scene(name: str, dp, overrides=None):
     """A case's scene at spacing dp (None: the scene's own), with the user's `--set` overrides."""
     return load_scene(name, {**(overrides or {})} | ({"sph.dp": dp} if dp else {}))
-
-
-def timed_run(scene, on_output=None, output_dt=None, quiet=False):
-    """Build and run a scene to its end; returns (run, compile_s). The first step (compiling,
-    or loading the numba cache) is timed apart from the stepping."""
-    run = build_run(scene)
-    t0 = time.perf_counter()
-    advance(run, scene.time.end, max_steps=1, on_output=on_output, output_dt=output_dt)
-    compile_s = time.perf_counter() - t0
-    run.wall_s, run.wall_steps = 0.0, 0
-    bar = None if quiet else Progress(scene.time.end, label=f"{scene.name} dp={scene.sph.dp:g} ")
-    advance(run, scene.time.end, on_output=on_output, output_dt=output_dt, progress=bar)
-    if bar is not None:
-        bar(run)
-        bar.done()
-    return run, compile_s
 
 
 def row(scene, run, compile_s, error, passed, **extra):

@@ -5,11 +5,13 @@ import math
 
 import numpy as np
 
+from sph_engine.eos import pressure_field
 from sph_engine.kinds import FLUID
 
+from ..assemble.inprocess import timed_run
 from ..assemble.run import build_run
 from ..scene import SceneError
-from .common import case_scene, reference_csv, row, timed_run
+from .common import case_scene, reference_csv, row
 from .registry import case
 
 
@@ -40,7 +42,7 @@ def hydrostatic_error(run, depth: float, width: float) -> float:
         raise SceneError(f"hydrostatic: dp = {o.dp:g} m is too coarse for this tank: no fluid "
                          f"particle lies 3h = {3 * o.h:g} m from its walls and surface; use a "
                          f"smaller dp")
-    pressure = run.b * ((p.rho[keep] / o.rho0) ** o.gamma - 1.0)  # Tait, paper eq. 36
+    pressure = pressure_field(p.rho[keep], o.rho0, run.b, o.gamma)  # Tait, paper eq. 36
     ref = o.rho0 * g * (depth - z[keep])
     return float(np.sqrt(np.mean((pressure - ref) ** 2)) / (o.rho0 * g * depth))
 
