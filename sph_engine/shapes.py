@@ -34,7 +34,8 @@ import numpy as np
 
 REQUIRED = object()
 # kinds of scene values a shape may declare (services/scene/parse.py checks them, naming the
-# key): "vector" (dim numbers), "vector3", "positive", "string", "file", "units"
+# key): "vector" (dim numbers), "vector3", "positive", "number", "points" (a list of 2D points),
+# "string", "file", "units"
 
 
 class ShapeError(ValueError):
@@ -244,6 +245,17 @@ class Box(Shape):
         return rigid_body.box(to_3d(self.values["size"], self.dim), mass).inertia
 
 
+def ball_surface(r: float, pts):
+    """Signed distance and outward normal of a ball (disc in 2D) of radius r at the origin."""
+    pts = np.asarray(pts, float)
+    dist = np.linalg.norm(pts, axis=0)
+    n = np.zeros_like(pts)
+    n[-1] = 1.0  # the centre: any direction
+    nz = dist > 0
+    n[:, nz] = pts[:, nz] / dist[nz]
+    return dist - r, n
+
+
 class _Ball(Shape):
     keys = {"radius": ("positive", REQUIRED, "radius [m]")}
 
@@ -256,12 +268,7 @@ class _Ball(Shape):
     bounds = property(lambda self: (np.full(self.dim, -self.r), np.full(self.dim, self.r)))
 
     def surface(self, pts):
-        dist = np.linalg.norm(pts, axis=0)
-        n = np.zeros_like(pts)
-        n[-1] = 1.0  # the centre: any direction
-        nz = dist > 0
-        n[:, nz] = pts[:, nz] / dist[nz]
-        return dist - self.r, n
+        return ball_surface(self.r, pts)
 
 
 @register
@@ -343,3 +350,294 @@ class Mesh(Shape):
         import rigid_body
         return rigid_body.from_mesh(self.mesh, mass=mass, cg=np.zeros(3),
                                     name=self.values["file"]).inertia
+
+
+# --- sections and extrusions: polygons, wedges, cylinders, prisms ---------------------------
+def polygon_check(vertices, key="vertices"):
+    """A closed, simple polygon ring (first vertex repeated last, as GeoJSON rings): returns the
+    vertices (2, K) counter-clockwise without the repeat. Raises ShapeError naming what is wrong."""
+    v = np.asarray(vertices, float)
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise ShapeError(key, "expected a list of [x, z] points")
+    if not np.all(np.isfinite(v)):
+        raise ShapeError(key, "must be finite numbers")
+    if len(v) < 4 or not np.array_equal(v[0], v[-1]):
+        raise ShapeError(key, "the polygon is open: give at least 3 corners and repeat the first "
+                              "point last to close the ring")
+    v = v[:-1]
+    edges = np.roll(v, -1, axis=0) - v
+    scale = float(np.ptp(v, axis=0).max())
+    if np.any(np.linalg.norm(edges, axis=1) <= 1e-12 * max(scale, 1e-300)):
+        i = int(np.flatnonzero(np.linalg.norm(edges, axis=1) <= 1e-12 * max(scale, 1e-300))[0])
+        raise ShapeError(key, f"corners {i} and {i + 1} coincide")
+    k = len(v)
+    for i in range(k):  # every pair of edges that do not share a corner must not meet
+        for j in range(i + 2, k):
+            if i == 0 and j == k - 1:
+                continue
+            if _segments_meet(v[i], v[(i + 1) % k], v[j], v[(j + 1) % k]):
+                raise ShapeError(key, f"the polygon intersects itself (edge {i}-{i + 1} meets "
+                                      f"edge {j}-{(j + 1) % k})")
+    area = 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    if abs(area) <= 1e-12 * scale * scale:
+        raise ShapeError(key, "the polygon has no area")
+    return np.ascontiguousarray((v if area > 0 else v[::-1]).T)
+
+
+def _segments_meet(a, b, c, d) -> bool:
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    def on(p, q, r):  # r on segment pq, given collinear
+        return min(p[0], q[0]) <= r[0] <= max(p[0], q[0]) and min(p[1], q[1]) <= r[1] <= max(p[1], q[1])
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    if o1 * o2 < 0 and o3 * o4 < 0:
+        return True
+    return ((o1 == 0 and on(a, b, c)) or (o2 == 0 and on(a, b, d)) or (o3 == 0 and on(c, d, a))
+            or (o4 == 0 and on(c, d, b)))
+
+
+def polygon_moments(v):
+    """(area, centroid (2,), second moments about the centroid [Suu, Suv, Svv] / area) of a
+    counter-clockwise polygon (2, K) (Green's theorem over its edges)."""
+    x, z = v
+    x1, z1 = np.roll(x, -1), np.roll(z, -1)
+    cross = x * z1 - x1 * z
+    area = 0.5 * cross.sum()
+    c = np.array([((x + x1) * cross).sum(), ((z + z1) * cross).sum()]) / (6.0 * area)
+    x, z, x1, z1 = x - c[0], z - c[1], x1 - c[0], z1 - c[1]
+    cross = x * z1 - x1 * z
+    suu = (cross * (x * x + x * x1 + x1 * x1)).sum() / 12.0
+    svv = (cross * (z * z + z * z1 + z1 * z1)).sum() / 12.0
+    suv = (cross * (x * z1 + 2 * x * z + 2 * x1 * z1 + x1 * z)).sum() / 24.0
+    return float(area), c, np.array([suu, suv, svv]) / area
+
+
+def polygon_surface(v, pts):
+    """Signed distance (> 0 outside) and outward normal of the nearest surface point, for a
+    counter-clockwise polygon v (2, K) and points (2, M)."""
+    a = v[:, :, None]                        # (2, K, 1) edge starts
+    e = (np.roll(v, -1, axis=1) - v)[:, :, None]
+    rel = pts[:, None, :] - a                # (2, K, M)
+    s = np.clip((rel * e).sum(0) / (e * e).sum(0), 0.0, 1.0)
+    near = a + s * e                         # nearest point of each edge
+    dist = np.linalg.norm(pts[:, None, :] - near, axis=0)
+    k = np.argmin(dist, axis=0)
+    m = np.arange(pts.shape[1])
+    d = dist[k, m]
+    # inside: even-odd rule, a horizontal ray to +x crossing the edges
+    x0, z0 = v
+    x1, z1 = np.roll(v, -1, axis=1)
+    px, pz = pts[0][None, :], pts[1][None, :]
+    straddle = (z0[:, None] > pz) != (z1[:, None] > pz)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = x0[:, None] + (pz - z0[:, None]) * (x1 - x0)[:, None] / (z1 - z0)[:, None]
+    inside = (np.count_nonzero(straddle & (xc > px), axis=0) % 2) == 1
+    # normal: the edge's outward normal (dz, -dx) where the nearest point is on an edge's
+    # interior or the point is inside; from the nearest point towards an outside point
+    edge_n = np.stack([e[1, :, 0], -e[0, :, 0]])
+    edge_n /= np.linalg.norm(edge_n, axis=0)
+    n = edge_n[:, k].copy()
+    toward = pts - near[:, k, m]
+    far = (~inside) & (d > 0)
+    n[:, far] = toward[:, far] / d[far]
+    return np.where(inside, -d, d), n
+
+
+class Extrusion(Shape):
+    """A 2D section extruded along one axis: `section_surface(uv)` gives the section's signed
+    distance and normal in its plane, `section_moments` its area and second moments. 2D shapes
+    are the section alone (a prism of unit depth along y for their mass properties)."""
+    axis = 1              # extrusion axis (3D); the section is in the other two, in order
+    length = 1.0          # extruded length (3D) [m]
+
+    def _section_axes(self):
+        return [a for a in range(3) if a != self.axis]
+
+    def section_bounds(self):
+        raise NotImplementedError
+
+    def section_surface(self, uv):
+        raise NotImplementedError
+
+    def section_moments(self):
+        """(area, second moments [Suu, Suv, Svv] / area about the centroid at the origin)."""
+        raise NotImplementedError
+
+    @property
+    def bounds(self):
+        lo, hi = self.section_bounds()
+        if self.dim == 2:
+            return lo, hi
+        blo, bhi = np.zeros(3), np.zeros(3)
+        blo[self._section_axes()], bhi[self._section_axes()] = lo, hi
+        blo[self.axis], bhi[self.axis] = -0.5 * self.length, 0.5 * self.length
+        return blo, bhi
+
+    @property
+    def volume(self) -> float:
+        return self.section_moments()[0] * (self.length if self.dim == 3 else 1.0)
+
+    def surface(self, pts):
+        pts = np.asarray(pts, float)
+        if self.dim == 2:
+            return self.section_surface(pts)
+        uv = pts[self._section_axes()]
+        ds, ns = self.section_surface(uv)
+        da = np.abs(pts[self.axis]) - 0.5 * self.length
+        sa = np.where(pts[self.axis] >= 0, 1.0, -1.0)
+        # capped extrusion: the larger of the two inside; the corner distance outside both
+        d = np.where((ds > 0) & (da > 0), np.hypot(ds, da), np.maximum(ds, da))
+        n = np.zeros_like(pts)
+        cap = da > ds
+        sec = ~cap
+        n[np.ix_(self._section_axes(), np.flatnonzero(sec))] = ns[:, sec]
+        n[self.axis, cap] = sa[cap]
+        both = (ds > 0) & (da > 0)
+        if both.any():
+            g = np.zeros((3, int(both.sum())))
+            g[self._section_axes()] = ns[:, both] * ds[both]
+            g[self.axis] = sa[both] * da[both]
+            n[:, both] = g / np.linalg.norm(g, axis=0)
+        return d, n
+
+    def uniform_inertia(self, mass):
+        """I = m (tr C - C), C the mass-normalised second moments: the section's in its plane,
+        L^2/12 along the extrusion (2D: unit depth along y)."""
+        _, s = self.section_moments()
+        axis, length = (self.axis, self.length) if self.dim == 3 else (1, 1.0)
+        u, v = [a for a in range(3) if a != axis]
+        c = np.zeros((3, 3))
+        c[u, u], c[v, v], c[u, v], c[v, u] = s[0], s[2], s[1], s[1]
+        c[axis, axis] = length ** 2 / 12.0
+        return mass * (np.trace(c) * np.eye(3) - c)
+
+
+@register
+class Polygon(Extrusion):
+    """A polygon in the x-z plane (2D): `vertices` = [[x, z], ...], a closed ring (the first
+    point repeated last), not self-intersecting, in the shape's own coordinates; the CG defaults
+    to the area centroid (`origin`)."""
+    name = "polygon"
+    dims = (2,)
+    keys = {"vertices": ("points", REQUIRED, "corners [[x, z], ...], the first repeated last")}
+
+    def __init__(self, dim, vertices):
+        ring = polygon_check(vertices)
+        super().__init__(dim, vertices=tuple(tuple(float(c) for c in p) for p in vertices))
+        self._area, self._origin, self._moments = polygon_moments(ring)
+        self.ring = np.ascontiguousarray(ring - self._origin[:, None])  # CG at the origin
+
+    origin = property(lambda self: self._origin.copy())
+
+    def section_bounds(self):
+        return self.ring.min(axis=1), self.ring.max(axis=1)
+
+    def section_surface(self, uv):
+        return polygon_surface(self.ring, np.asarray(uv, float))
+
+    def section_moments(self):
+        return self._area, self._moments
+
+
+def wedge_vertices(deadrise: float, breadth: float, height: float = 0.0):
+    """The ring of a symmetric wedge, keel at the origin pointing down (-z): chines at
+    (+-breadth/2, breadth/2 tan(deadrise)), closed by a flat deck `height` above the keel (at
+    least the chine height; default: at the chines, a triangle)."""
+    if not 0.0 < deadrise < 90.0:
+        raise ShapeError("deadrise", f"must be between 0 and 90 degrees (exclusive), got {deadrise}")
+    if not breadth > 0:
+        raise ShapeError("breadth", f"must be positive, got {breadth}")
+    b = 0.5 * breadth
+    zc = b * math.tan(math.radians(deadrise))
+    top = max(float(height), zc)
+    if height and height < zc:
+        raise ShapeError("height", f"must be at least the chine height {zc:.6g} m "
+                                   f"(breadth/2 tan(deadrise)), got {height}")
+    ring = [(0.0, 0.0), (b, zc)] + ([(b, top), (-b, top)] if top > zc else []) + [(-b, zc), (0.0, 0.0)]
+    return ring
+
+
+_WEDGE_KEYS = {"deadrise": ("number", REQUIRED, "deadrise angle [deg], in (0, 90)"),
+               "breadth": ("positive", REQUIRED, "chine-to-chine breadth [m]"),
+               "height": ("number", 0.0, "deck height above the keel [m] (default: the chines)")}
+
+
+@register
+class Wedge(Polygon):
+    """A 2D wedge by deadrise angle and breadth (keel down), a polygon from `wedge_vertices`.
+    The CG is the area centroid; `center` places it."""
+    name = "wedge"
+    keys = _WEDGE_KEYS
+
+    def __init__(self, dim, deadrise, breadth, height=0.0):
+        super().__init__(dim, wedge_vertices(deadrise, breadth, height))
+        self.values = {"deadrise": float(deadrise), "breadth": float(breadth), "height": float(height)}
+
+    @property
+    def keel(self) -> np.ndarray:
+        """The keel point in body axes (about the CG)."""
+        return -self._origin
+
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+@register
+class Cylinder(Extrusion):
+    """A circular cylinder (3D): `radius`, `length`, `axis` = "x", "y" or "z" (default "y"),
+    centred on its CG."""
+    name = "cylinder"
+    dims = (3,)
+    keys = {"radius": ("positive", REQUIRED, "radius [m]"),
+            "length": ("positive", REQUIRED, "length along the axis [m]"),
+            "axis": ("string", "y", "axis direction: x, y or z")}
+
+    def __init__(self, dim, radius, length, axis="y"):
+        if axis not in _AXES:
+            raise ShapeError("axis", f"{axis!r} is not one of x, y, z")
+        for key, v in (("radius", radius), ("length", length)):
+            if not v > 0:
+                raise ShapeError(key, f"must be positive, got {v}")
+        super().__init__(dim, radius=float(radius), length=float(length), axis=axis)
+        self.axis, self.length, self.r = _AXES[axis], float(length), float(radius)
+
+    def section_bounds(self):
+        return np.full(2, -self.r), np.full(2, self.r)
+
+    def section_surface(self, uv):
+        return ball_surface(self.r, uv)
+
+    def section_moments(self):
+        return math.pi * self.r ** 2, np.array([0.25 * self.r ** 2, 0.0, 0.25 * self.r ** 2])
+
+
+@register
+class WedgePrism(Extrusion):
+    """A wedge section (deadrise, breadth, deck height; keel down) extruded along y by `length`
+    (3D): the 2D wedge-entry body as a finite model."""
+    name = "wedge_prism"
+    dims = (3,)
+    keys = {**_WEDGE_KEYS, "length": ("positive", REQUIRED, "length along y [m]")}
+
+    def __init__(self, dim, deadrise, breadth, length, height=0.0):
+        if not length > 0:
+            raise ShapeError("length", f"must be positive, got {length}")
+        self.section = Wedge(2, deadrise, breadth, height)
+        super().__init__(dim, deadrise=float(deadrise), breadth=float(breadth),
+                         length=float(length), height=float(height))
+        self.length = float(length)
+
+    @property
+    def origin(self):
+        o = self.section.origin
+        return np.array([o[0], 0.0, o[1]])
+
+    def section_bounds(self):
+        return self.section.section_bounds()
+
+    def section_surface(self, uv):
+        return self.section.section_surface(uv)
+
+    def section_moments(self):
+        return self.section.section_moments()

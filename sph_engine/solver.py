@@ -332,9 +332,10 @@ def check_tunnelling(run: Run) -> None:
 
 def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
             on_output: Optional[Callable[[Run], None]] = None,
-            progress: Optional[Callable[[Run], None]] = None, max_steps: Optional[int] = None):
+            progress: Optional[Callable[[Run], None]] = None, max_steps: Optional[int] = None,
+            on_step: Optional[Callable[[Run], None]] = None):
     """Step until t_end (or max_steps). Calls on_output at t = 0, every output_dt and at the end;
-    progress about once a second."""
+    on_step after every step (probes); progress about once a second."""
     next_out = run.t
     last_progress = time.perf_counter()
     steps0 = run.step
@@ -346,6 +347,8 @@ def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
         step(run)
         run.wall_s += time.perf_counter() - t0
         run.wall_steps += 1
+        if on_step is not None:
+            on_step(run)
         if progress is not None and t0 - last_progress > 1.0:
             progress(run)
             last_progress = t0

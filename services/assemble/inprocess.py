@@ -39,20 +39,25 @@ def summary(run: Run) -> str:
 
 
 def timed_run(scene: Scene, on_output=None, output_dt=None, quiet=False, label=None,
-              stream=sys.stderr, before_stepping=None):
+              stream=sys.stderr, before_stepping=None, on_step=None):
     """Build and run a scene to its end; returns (run, first_step_s). The first step (compiling,
     or loading the numba cache) is timed apart from the stepping; before_stepping(run) is
-    called between them."""
+    called between them; on_step(run) after every step (the step-0 state included, so a probe
+    log starts at t = 0)."""
     run = build_run(scene)
+    if on_step is not None:
+        on_step(run)
     t0 = time.perf_counter()
-    advance(run, scene.time.end, max_steps=1, on_output=on_output, output_dt=output_dt)
+    advance(run, scene.time.end, max_steps=1, on_output=on_output, output_dt=output_dt,
+            on_step=on_step)
     first_step_s = time.perf_counter() - t0
     run.wall_s, run.wall_steps = 0.0, 0
     if before_stepping is not None:
         before_stepping(run)
     label = f"{scene.name} dp={scene.sph.dp:g} " if label is None else label
     bar = None if quiet else Progress(scene.time.end, stream, label=label)
-    advance(run, scene.time.end, on_output=on_output, output_dt=output_dt, progress=bar)
+    advance(run, scene.time.end, on_output=on_output, output_dt=output_dt, progress=bar,
+            on_step=on_step)
     if bar is not None:
         bar(run)
         bar.done()

@@ -77,12 +77,16 @@ class InProcessBody:
     rotor_probe: (hub offset, probe radius, body half size) for the water level it sees."""
 
     def __init__(self, geometry, body: rigid_body.Body,
-                 state: rigid_body.BodyState, gravity, dim: int, rotor=None, rotor_probe=None):
+                 state: rigid_body.BodyState, gravity, dim: int, rotor=None, rotor_probe=None,
+                 kinematics=None):
         self.geometry, self.body, self.state, self.dim = geometry, body, state, dim
+        self.kinematics = kinematics  # a fixed or prescribed body's motion (assemble/bodies.py)
+        if kinematics is not None:
+            self.state = kinematics.initial()
         self.g3 = gravity_3d(gravity, dim)
         self.rotor, self.rotor_probe = rotor, rotor_probe
         self.water_level = None
-        self.history = []  # (t, x, v, acc, fluid force): what a user plots
+        self.history = []  # (t, x, v, acc, fluid force, fluid moment): what a user plots
         if rotor is not None and rotor_probe is not None:
             self.surface_probe = lambda: hub_probe(self.state, rotor_probe[0], self.dim,
                                                    rotor_probe[1], rotor_probe[2])
@@ -98,6 +102,9 @@ class InProcessBody:
         rf, rm = self.rotor(t, self.state, self.water_level) if self.rotor is not None else (None, None)
         total = body_loads(self.body, f, self.g3, rf)
         moment = m if rm is None else m + rm
-        self.state = rigid_body.step(self.state, self.body, total, moment, dt)
+        if self.kinematics is not None:  # the loads do not move it; they are still logged
+            self.state = self.kinematics.step(self.state, t, dt)
+        else:
+            self.state = rigid_body.step(self.state, self.body, total, moment, dt)
         self.history.append((t + dt, self.state.x.copy(), self.state.v.copy(),
-                             self.state.acc.copy(), f))
+                             self.state.acc.copy(), f, m))

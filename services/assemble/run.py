@@ -11,7 +11,7 @@ from sph_engine.particles import Particles, make_particles
 from sph_engine.solver import Run, prepare
 
 from ..scene import Scene, wall_layers
-from .bodies import rigid_body_of
+from .bodies import kinematics_of, rigid_body_of
 from .link import InProcessBody, pose_in_dim
 from .rotor import rotor_of, rotor_probe
 
@@ -61,7 +61,8 @@ def add_bodies(scene: Scene, p: Particles, link_factory=None):
         else:
             rotor = rotor_of(scene, body) if not links else None
             probe = rotor_probe(scene) if rotor is not None else None
-            links.append(InProcessBody(geom, body, state, o.gravity, scene.dim, rotor, probe))
+            links.append(InProcessBody(geom, body, state, o.gravity, scene.dim, rotor, probe,
+                                       kinematics_of(cfg, scene.dim, state)))
         test = cfg.shape.deep_inside_test(o.dp)
         if test is not None:  # the guard catches fluid tunnelling into the body every step
             links[-1].deep_inside = test

@@ -8,7 +8,7 @@ import rigid_body
 import schemas
 from sph_engine.shapes import to_3d
 
-from ..assemble.bodies import accelerometer_points, rigid_body_of
+from ..assemble.bodies import accelerometer_points, kinematics_of, rigid_body_of
 from ..assemble.link import angular_velocity_world, body_loads, gravity_3d
 from . import keys
 from .participant import serve
@@ -91,6 +91,9 @@ def main(config: dict) -> int:
 def _work(part) -> None:
     scene = part.scene()
     body, state = rigid_body_of(scene.bodies[0], scene.dim)
+    kin = kinematics_of(scene.bodies[0], scene.dim, state)  # None: free (6-DOF)
+    if kin is not None:
+        state = kin.initial()
     g3 = gravity_3d(scene.sph.gravity, scene.dim)
     pub = part.publisher("state")
     frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame"))
@@ -122,6 +125,9 @@ def _work(part) -> None:
             rl = rotor_in.take(k, deadline)
             rf = schemas.as_array(rl.force)
             m = m + schemas.as_array(rl.moment)
-        state = rigid_body.step(state, body, body_loads(body, f, g3, rf), m, loads.dt)
+        if kin is not None:  # fixed or prescribed: the loads are logged, they do not move it
+            state = kin.step(state, loads.sim_time, loads.dt)
+        else:
+            state = rigid_body.step(state, body, body_loads(body, f, g3, rf), m, loads.dt)
         t = loads.sim_time + loads.dt
         k += 1

@@ -25,6 +25,9 @@ TOPICS = {
     ("sph", "surface"): schemas.Surface,
     ("sph", "skin_pressure"): schemas.SkinPressure,
     ("sph", "monitors"): schemas.Monitors,
+    ("sph", "pressure_probes"): schemas.PressureProbes,
+    ("sph", "wave_gauges"): schemas.WaveGauges,
+    ("sph", "section_loads"): schemas.SectionLoads,
     ("body", "accelerometers"): schemas.Accelerometers,
     ("launcher", "control"): schemas.RunControl,
 }

@@ -90,6 +90,46 @@ def point_cloud(run):
     return msg
 
 
+def probe_messages(sample, sampler, dim):
+    """The probe, gauge and section messages of one ProbeSample (only the kinds the scene has)."""
+    def v3(v):
+        v = np.asarray(v, float)
+        return schemas.vec3((v[0], 0.0, v[1]) if dim == 2 else v)
+    out = []
+    if sampler.names:
+        out.append(("pressure_probes", schemas.PressureProbes(
+            step=sample.step, sim_time=sample.t, names=sampler.names,
+            positions=[v3(c) for c in sample.points.T], pressure=sample.pressure.tolist())))
+    if sampler.gauge_names:
+        out.append(("wave_gauges", schemas.WaveGauges(
+            step=sample.step, sim_time=sample.t, names=sampler.gauge_names,
+            positions=[v3((*xy, z)) for xy, z in zip(sampler.gauge_xy.T, sample.level)],
+            level=sample.level.tolist())))
+    if sampler.section_names:
+        moments = [schemas.vec3((0.0, -m[0], 0.0)) if dim == 2 else schemas.vec3(m)
+                   for m in sample.section_moment]  # 2D: the (x, z) moment is minus y's
+        out.append(("section_loads", schemas.SectionLoads(
+            step=sample.step, sim_time=sample.t, names=sampler.section_names,
+            force=[v3(f) for f in sample.section_force], moment=moments)))
+    return out
+
+
+def probe_publisher(part, scene, run):
+    """on_step callback: the scene's probes every probes.every steps, each kind on its topic."""
+    from ..assemble.probes import ProbeSampler
+    sampler = ProbeSampler(scene, run)
+    pubs = {}
+
+    def on_step(run):
+        if not sampler.due(run):
+            return
+        for topic, msg in probe_messages(sampler.sample(run), sampler, scene.dim):
+            if topic not in pubs:
+                pubs[topic] = part.publisher(topic)
+            pubs[topic].put(schemas.encode(msg))
+    return on_step
+
+
 def main(config: dict) -> int:
     return serve(config, _work, on_error=_report_error)
 
@@ -167,8 +207,11 @@ def _work(part) -> None:
         part.raise_if_stopped()
         report(run)
 
+    on_step = probe_publisher(part, scene, run) if scene.probes else None
+    if on_step is not None:
+        on_step(run)  # the state at t = 0
     advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
-            progress=progress)
+            progress=progress, on_step=on_step)
     text = summary(run)
     if len(seen) == 2:
         text += "\n" + monitor_line(seen[0], seen[1])

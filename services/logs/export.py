@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .read import by_topic, point_fields, records
+from .read import PROBE_CHANNELS, by_topic, point_fields, probe_table, records
 
 
 def export_csv(path, out_dir) -> list:
@@ -39,6 +39,36 @@ def export_csv(path, out_dir) -> list:
                     m = r.msg
                     w.writerow([m.step, repr(m.sim_time), repr(m.dt), *(repr(c) for c in (
                         m.force.x, m.force.y, m.force.z, m.moment.x, m.moment.y, m.moment.z)), m.source])
+        files.append(f)
+    files += export_probes(recs, out)
+    return files
+
+
+def export_probes(recs, out) -> list:
+    """One CSV per probe channel: step, t, then a column per probe (and component), named
+    <probe>_<field>[_<axis>]_<unit>."""
+    files = []
+    for suffix, fields in PROBE_CHANNELS.items():
+        table = probe_table(recs, suffix)
+        if table is None:
+            continue
+        t, steps, names, cols = table
+        header, blocks = ["step", "t_s"], []
+        for field, unit in fields:
+            a = cols[field]
+            u = unit.replace(" ", "")
+            if a.ndim == 3:
+                header += [f"{n}_{field}_{ax}_{u}" for n in names for ax in "xyz"]
+                blocks.append(a.reshape(len(t), -1))
+            else:
+                header += [f"{n}_{field}_{u}" for n in names]
+                blocks.append(a)
+        f = out / (suffix.rsplit("/", 1)[-1] + ".csv")
+        with open(f, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for k in range(len(t)):
+                w.writerow([int(steps[k]), repr(float(t[k]))] + [repr(float(v)) for b in blocks for v in b[k]])
         files.append(f)
     return files
 

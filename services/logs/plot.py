@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .read import by_topic, point_fields, records
+from .read import by_topic, point_fields, probe_table, records
 
 
 def _vec(v):
@@ -72,6 +72,7 @@ def plot(path, out_dir) -> list:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = [f for f in [plot_particles(recs, out / "particles.png")] if f is not None]
+    files += plot_probes(recs, out)
     if "t" not in h:
         if not files:
             raise ValueError(f"{path}: neither body states nor particle frames; nothing to plot")
@@ -111,6 +112,41 @@ def plot(path, out_dir) -> list:
     history("forces.png", "vertical force [kN] (2D: per m depth)",
             [(h[f"{n}_t"], h[f"{n}_force"][:, 2] / 1e3, label)
              for n, label in (("sph", "fluid"), ("rotor", "rotor")) if f"{n}_t" in h])
+    return files
+
+
+def plot_probes(recs, out) -> list:
+    """Pressure probes [kPa], wave gauges [m] and section forces (vertical, [kN]) against time,
+    one PNG per kind the log has."""
+    import matplotlib.pyplot as plt
+    files = []
+    specs = (("/sph/pressure_probes", "pressure", 1e-3, "pressure [kPa] (gauge)",
+              "pressure_probes.png", "pressure probes (kernel interpolation of the fluid)"),
+             ("/sph/wave_gauges", "level", 1.0, "free-surface elevation [m]", "wave_gauges.png",
+              "wave gauges"),
+             ("/sph/section_loads", "force", 1e-3, "vertical fluid force [kN] (2D: per m)",
+              "section_loads.png", "section loads"))
+    for suffix, field, scale, ylabel, fname, title in specs:
+        table = probe_table(recs, suffix)
+        if table is None:
+            continue
+        t, _, names, cols = table
+        y = cols[field]
+        if y.ndim == 3:
+            y = y[:, :, 2]
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        for j, n in enumerate(names):
+            ax.plot(t, y[:, j] * scale, lw=1, label=n)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        if len(names) <= 12:
+            ax.legend(fontsize=7, ncol=2)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / fname, dpi=110)
+        plt.close(fig)
+        files.append(out / fname)
     return files
 
 

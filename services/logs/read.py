@@ -113,3 +113,29 @@ def point_fields(cloud, names=("x", "y", "z")) -> np.ndarray:
 
 def by_topic(recs, suffix: str):
     return [r for r in recs if r.topic.endswith(suffix)]
+
+
+# the probe channels: topic suffix -> (the message's per-name fields, unit of each)
+PROBE_CHANNELS = {
+    "/sph/pressure_probes": (("pressure", "Pa"),),
+    "/sph/wave_gauges": (("level", "m"),),
+    "/sph/section_loads": (("force", "N"), ("moment", "N m")),
+}
+
+
+def probe_table(recs, suffix: str):
+    """A probe channel as columns: (times (K,), steps (K,), names, {field: (K, names[, 3])}),
+    or None when the log has no such channel."""
+    rs = by_topic(recs, suffix)
+    if not rs:
+        return None
+    names = list(rs[0].msg.names)
+    cols = {}
+    for field, _ in PROBE_CHANNELS[suffix]:
+        vals = [getattr(r.msg, field) for r in rs]
+        if vals and len(vals[0]) and hasattr(vals[0][0], "x"):
+            cols[field] = np.array([[[v.x, v.y, v.z] for v in row] for row in vals])
+        else:
+            cols[field] = np.array([list(row) for row in vals], float)
+    return (np.array([r.msg.sim_time for r in rs]), np.array([r.msg.step for r in rs]), names,
+            cols)

@@ -9,8 +9,10 @@ turns them back into TOML. Built-in scenes live in `services/scene/scenes/*.toml
     [sph]       dp, kernel, h_factor, c0 or speed_max, ... (see SPHOptions)
     [[body]]    shape = "box" | "circle" | "sphere" | "stl" (sph_engine/shapes.py), its keys,
                 center, density or mass, velocity, fixed, added_mass, inertia, pitch,
-                accelerometers
+                accelerometers, motion = "free" | "fixed" | "prescribed", prescribed = {...}
     [rotor]     model, hub, the model's parameters
+    [probes]    every; [[probes.pressure]] name, position, body, offset; [[probes.gauge]] name,
+                position; [[probes.section]] name, body, axis, min, max
     [time]      end, output_every
 """
 import math
@@ -59,6 +61,15 @@ class BodyConfig:
                                   # (default: the uniform solid's; drop-test models are ballasted)
     pitch: float = 0.0            # initial nose-up pitch [deg]
     accelerometers: tuple = ()    # ((name, position in the shape's coordinates (3,)), ...)
+    motion: str = "free"          # "free" (6-DOF), "fixed" (held), "prescribed"
+    prescribed: tuple = ()        # ((signal, form, data), ...): signal "velocity",
+                                  # "displacement" or "pitch"; form "constant" (numbers),
+                                  # "table" (rows (t, values...)) or "callable" ("module:function")
+    base_dir: str = ""            # where a callable's module may also be found (the scene's folder)
+
+    @property
+    def moves_freely(self) -> bool:
+        return self.motion == "free"
 
     @property
     def size(self) -> tuple:
@@ -72,6 +83,46 @@ class BodyConfig:
     @property
     def volume(self) -> float:
         return self.shape.volume
+
+
+@dataclass(frozen=True)
+class PressureProbe:
+    """A pressure probe: at a fixed world point, or (body >= 0) at a point of that body's
+    surface given in the shape's coordinates, sampling the fluid `offset` outside it along the
+    surface normal (0: the default, one dp) and moving with the body."""
+    name: str
+    position: tuple
+    body: int = -1
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Gauge:
+    """A free-surface gauge at a horizontal position: (x,) in 2D, (x, y) in 3D [m]."""
+    name: str
+    position: tuple
+
+
+@dataclass(frozen=True)
+class Section:
+    """The fluid force on the part of a body between two planes normal to a body axis, at
+    `min` and `max` along it in the shape's coordinates (a force-measuring section)."""
+    name: str
+    body: int
+    axis: str
+    min: float
+    max: float
+
+
+@dataclass(frozen=True)
+class Probes:
+    every: int = 1                 # sample every N steps
+    pressure: tuple = ()
+    gauges: tuple = ()
+    sections: tuple = ()
+
+    def __bool__(self) -> bool:
+        return bool(self.pressure or self.gauges or self.sections)
 
 
 @dataclass(frozen=True)
@@ -106,6 +157,7 @@ class Scene:
     source: str = ""
     bodies: tuple = ()
     rotor: Optional["RotorConfig"] = None
+    probes: Probes = Probes()
 
     @property
     def dim(self) -> int:

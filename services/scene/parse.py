@@ -8,13 +8,15 @@ from importlib import resources
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
+
 from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, KERNELS,
                                 NEIGHBOURS, VISCOSITY, SPHOptions)
 from sph_engine.particles import FILLS
 from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
 
-from .model import (DOFS, LATTICES, BodyConfig, Boundary, FluidBlock, RotorConfig, Scene,
-                    SceneError, TimeConfig)
+from .model import (DOFS, LATTICES, BodyConfig, Boundary, FluidBlock, Gauge, PressureProbe,
+                    Probes, RotorConfig, Scene, SceneError, Section, TimeConfig)
 
 BYTES_PER_PARTICLE = {2: 260, 3: 330}  # measured peak of the solver's arrays, with headroom
 BYTES_PER_CELL = 9  # cell_start (int64) and the fluid flag (int8)
@@ -35,7 +37,7 @@ _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_mi
              "end", "output_every", "nu"}
 _NON_NEGATIVE = {"delta", "alpha", "xsph"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
-             "domain_top", "body", "rotor"}
+             "domain_top", "body", "rotor", "probes"}
 
 
 def _err(src, path, msg):
@@ -160,8 +162,101 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
                   description=_scalar(src, "description", data.get("description", ""), str),
                   tank_size=size, fluid=tuple(fluid), boundary=boundary, sph=opts,
                   time=time_cfg, domain_top=domain_top, source=src, bodies=bodies, rotor=rotor)
+    scene = dataclasses.replace(scene, probes=_parse_probes(src, data.get("probes"), scene))
     check_memory(scene)
     return scene
+
+
+def _probe_list(src, path, value):
+    if value is None:
+        return []
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise _err(src, path, "expected an array of tables ([[%s]])" % path)
+    return value
+
+
+def _parse_probes(src, table, scene: Scene) -> Probes:
+    """[probes]: every, [[probes.pressure]], [[probes.gauge]], [[probes.section]]."""
+    if table is None:
+        return Probes()
+    _check_keys(src, "probes", table, {"every", "pressure", "gauge", "section"})
+    every = table.get("every", 1)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise _err(src, "probes.every", f"expected a whole number of steps >= 1, got {every!r}")
+    dim, size = scene.dim, scene.tank_size
+    names = set()
+
+    def name_of(path, t, default):
+        n = _scalar(src, f"{path}.name", t.get("name", default), str)
+        if n in names:
+            raise _err(src, f"{path}.name", f"{n!r} is already the name of another probe")
+        names.add(n)
+        return n
+
+    def body_of(path, t):
+        k = t.get("body", -1)
+        if isinstance(k, bool) or not isinstance(k, int) or not -1 <= k < len(scene.bodies):
+            raise _err(src, f"{path}.body", f"expected the index of a [[body]] (0 to "
+                       f"{len(scene.bodies) - 1}), got {k!r}" if scene.bodies else
+                       f"the scene has no [[body]], got {k!r}")
+        return k
+
+    def in_tank(path, pos, axes):
+        for d in axes:
+            top = scene.domain_top if d == dim - 1 else size[d]
+            if not 0.0 <= pos[d] <= top:
+                raise _err(src, f"{path}.position", f"outside the tank along axis {d}: "
+                           f"{pos[d]} not within [0, {top}]")
+
+    pressure = []
+    for i, t in enumerate(_probe_list(src, "probes.pressure", table.get("pressure"))):
+        path = f"probes.pressure[{i}]"
+        _check_keys(src, path, t, {"name", "position", "body", "offset"})
+        if "position" not in t:
+            raise _err(src, f"{path}.position", "missing (required)")
+        pos = _vector(src, f"{path}.position", t["position"], dim)
+        k = body_of(path, t)
+        offset = _scalar(src, f"{path}.offset", t.get("offset", 0.0), float)
+        if offset < 0:
+            raise _err(src, f"{path}.offset", f"must be >= 0, got {offset}")
+        if k < 0:
+            if "offset" in t:
+                raise _err(src, f"{path}.offset", "only for a probe on a body (give body)")
+            in_tank(path, pos, range(dim))
+        else:
+            shape = scene.bodies[k].shape
+            local = np.asarray(pos, float) - shape.origin
+            d = float(shape.surface(local[:, None])[0][0])
+            tol = 0.05 * max(shape.extents)
+            if abs(d) > tol:
+                raise _err(src, f"{path}.position", f"{abs(d):.4g} m from the surface of body "
+                           f"{k} (a body probe sits on its surface, within {tol:.3g} m)")
+        pressure.append(PressureProbe(name_of(path, t, f"p{i}"), pos, k, offset))
+    gauges = []
+    for i, t in enumerate(_probe_list(src, "probes.gauge", table.get("gauge"))):
+        path = f"probes.gauge[{i}]"
+        _check_keys(src, path, t, {"name", "position"})
+        if "position" not in t:
+            raise _err(src, f"{path}.position", "missing (required)")
+        pos = _vector(src, f"{path}.position", t["position"], dim - 1)
+        in_tank(path, pos, range(dim - 1))
+        gauges.append(Gauge(name_of(path, t, f"g{i}"), pos))
+    sections = []
+    for i, t in enumerate(_probe_list(src, "probes.section", table.get("section"))):
+        path = f"probes.section[{i}]"
+        _check_keys(src, path, t, {"name", "body", "axis", "min", "max"})
+        for req in ("body", "axis", "min", "max"):
+            if req not in t:
+                raise _err(src, f"{path}.{req}", "missing (required)")
+        k = body_of(path, t)
+        if k < 0:
+            raise _err(src, f"{path}.body", "a section belongs to a body (0 or above)")
+        axis = _scalar(src, f"{path}.axis", t["axis"], str, ("x", "z") if dim == 2 else ("x", "y", "z"))
+        lo, hi = (_scalar(src, f"{path}.{e}", t[e], float) for e in ("min", "max"))
+        if not lo < hi:
+            raise _err(src, path, f"min = {lo} must be below max = {hi}")
+        sections.append(Section(name_of(path, t, f"s{i}"), k, axis, lo, hi))
+    return Probes(every, tuple(pressure), tuple(gauges), tuple(sections))
 
 
 def _parse_rotor(src, table, has_body):
@@ -198,6 +293,12 @@ def _shape_value(src, path, kind, value, dim):
         if v <= 0:
             raise _err(src, path, f"must be positive, got {v}")
         return v
+    if kind == "number":
+        return _scalar(src, path, value, float)
+    if kind == "points":
+        if not isinstance(value, list) or not value:
+            raise _err(src, path, f"expected a list of [x, z] points, got {value!r}")
+        return tuple(_vector(src, f"{path}[{i}]", v, 2) for i, v in enumerate(value))
     if kind == "units":
         from sph_engine.mesh_particles import UNITS
         return _scalar(src, path, value, str, tuple(UNITS))
@@ -227,7 +328,8 @@ def _parse_shape(src, path, b, dim):
         raise _err(src, f"{path}.{e.key}", str(e)) from None
 
 
-_BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)}  # every shape takes these
+# every shape takes these (base_dir is derived: the scene's folder)
+_BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)} - {"base_dir"}
 
 
 def _parse_bodies(src, tables, tank_size) -> tuple:
@@ -257,7 +359,9 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
         fixed = b.get("fixed", [])
         if not isinstance(fixed, list) or any(f not in DOFS[dim] for f in fixed):
             raise _err(src, f"{path}.fixed", f"expected a list of {', '.join(DOFS[dim])}, got {fixed!r}")
-        vel = _vector(src, f"{path}.velocity", b["velocity"], dim) if "velocity" in b else (0.0,) * dim
+        motion, prescribed = _parse_motion(src, path, b, dim)
+        vel = _vector(src, f"{path}.velocity", b["velocity"], dim) if "velocity" in b else \
+            ((0.0,) * dim if motion == "free" else ())
         added = _scalar(src, f"{path}.added_mass", b.get("added_mass", 0.0), float)
         if added < 0:
             raise _err(src, f"{path}.added_mass", f"must be >= 0, got {added}")
@@ -278,13 +382,118 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
                         _vector(src, f"{path}.accelerometers[{j}].position", a["position"], 3)))
         cfg = BodyConfig(shape=shape, center=center, density=density, mass=mass, velocity=vel,
                          fixed=tuple(fixed), added_mass=added, inertia=inertia,
-                         pitch=float(pitch), accelerometers=tuple(acc))
+                         pitch=float(pitch), accelerometers=tuple(acc), motion=motion,
+                         prescribed=prescribed, base_dir=_base_dir(src) if prescribed else "")
         try:  # the mass properties exist (a bad inertia is named now, not in a service)
             shape.mass_properties(cfg.body_mass, inertia or None)
         except ShapeError as e:
             raise _err(src, f"{path}.{e.key}", str(e)) from None
         out.append(cfg)
     return tuple(out)
+
+
+MOTIONS = ("free", "fixed", "prescribed")
+SIGNALS = {"velocity": "CG velocity [m/s]", "displacement": "CG displacement from center [m]",
+           "pitch": "pitch change from the initial pitch [deg]"}
+
+
+def _base_dir(src) -> str:
+    return str(Path(src).resolve().parent) if Path(src).is_file() else str(Path.cwd())
+
+
+def _parse_motion(src, path, b, dim):
+    """motion = "free" | "fixed" | "prescribed"; prescribed = { velocity | displacement, pitch },
+    each a constant, { table = [[t, ...], ...] }, { file = "rows.csv" } or "module:function"."""
+    motion = _scalar(src, f"{path}.motion", b.get("motion", "free"), str, MOTIONS)
+    spec = b.get("prescribed")
+    if motion != "free" and "velocity" in b:
+        raise _err(src, f"{path}.velocity", f"a {motion} body's velocity comes from its motion"
+                   + (" (prescribed)" if motion == "prescribed" else " (zero)") + "; remove this key")
+    if motion != "prescribed":
+        if spec is not None:
+            raise _err(src, f"{path}.prescribed", f"only with motion = \"prescribed\" (this body "
+                       f"is {motion!r})")
+        return motion, ()
+    if spec is None:
+        raise _err(src, f"{path}.prescribed", "missing (required for motion = \"prescribed\"): "
+                   "give velocity or displacement, and/or pitch")
+    _check_keys(src, f"{path}.prescribed", spec, set(SIGNALS))
+    if "velocity" in spec and "displacement" in spec:
+        raise _err(src, f"{path}.prescribed", "give velocity or displacement, not both")
+    if not spec:
+        raise _err(src, f"{path}.prescribed", "empty: give velocity or displacement, and/or pitch")
+    out = []
+    for name in ("velocity", "displacement", "pitch"):
+        if name in spec:
+            n = 1 if name == "pitch" else dim
+            out.append((name, *_signal(src, f"{path}.prescribed.{name}", spec[name], n,
+                                       _base_dir(src))))
+    return motion, tuple(out)
+
+
+def _signal(src, path, value, n, base):
+    """(form, data) of a signal: n numbers; a table of rows [t, n numbers] strictly increasing
+    in t; a CSV file of such rows; or "module:function" (imported now, and called at t = 0)."""
+    if isinstance(value, str):
+        from rigid_body.motion import from_callable
+        f = import_callable(src, path, value, base)
+        try:
+            from_callable(f, n).value(0.0)
+        except Exception as e:
+            raise _err(src, path, f"{value} cannot give the motion: {e}") from None
+        return "callable", value
+    if isinstance(value, dict):
+        _check_keys(src, path, value, {"table", "file"})
+        if len(value) != 1:
+            raise _err(src, path, "give one of table or file")
+        if "file" in value:
+            f = Path(_scalar(src, f"{path}.file", value["file"], str))
+            f = f if f.is_absolute() else Path(base) / f
+            try:
+                rows = np.loadtxt(f, delimiter=",", ndmin=2, comments="#")
+            except (OSError, ValueError) as e:
+                raise _err(src, f"{path}.file", f"{f}: cannot read rows of numbers: {e}") from None
+            rows = [list(r) for r in rows]
+            where = f"{path}.file ({f})"
+        else:
+            rows = value["table"]
+            where = f"{path}.table"
+            if not isinstance(rows, list):
+                raise _err(src, where, "expected a list of rows [t, values...]")
+        table = tuple(_vector(src, f"{where}[{i}]", r, n + 1) for i, r in enumerate(rows))
+        if len(table) < 2:
+            raise _err(src, where, "expected at least two rows [t, values...]")
+        t = [r[0] for r in table]
+        for i in range(1, len(t)):
+            if not t[i] > t[i - 1]:
+                raise _err(src, where, f"time is not increasing: row {i} has t = {t[i]} after "
+                           f"t = {t[i - 1]}")
+        return "table", table
+    if n == 1 and not isinstance(value, list):
+        return "constant", (_scalar(src, path, value, float),)
+    return "constant", _vector(src, path, value, n)
+
+
+def import_callable(src, path, spec: str, base: str):
+    """The function named "module:function" (the module found on sys.path or in `base`)."""
+    import importlib
+    import sys
+    mod, sep, attr = spec.partition(":")
+    if not sep or not mod or not attr:
+        raise _err(src, path, f"{spec!r}: expected \"module:function\"")
+    try:
+        if base and base not in sys.path:
+            sys.path.append(base)
+        obj = importlib.import_module(mod)
+    except Exception as e:
+        raise _err(src, path, f"cannot import module {mod!r}: {type(e).__name__}: {e}") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise _err(src, path, f"module {mod!r} has no {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise _err(src, path, f"{spec} is not callable")
+    return obj
 
 
 def available_memory() -> int:

@@ -27,6 +27,14 @@ def scene_to_dict(scene: Scene) -> dict:
         out["rotor"] = {"model": scene.rotor.model, "hub": list(scene.rotor.hub)} | scene.rotor.param_dict
     if scene.bodies:
         out["body"] = [body_dict(b) for b in scene.bodies]
+    if scene.probes:
+        pr = scene.probes
+        out["probes"] = {"every": pr.every}
+        for key, items in (("pressure", pr.pressure), ("gauge", pr.gauges), ("section", pr.sections)):
+            if items:
+                out["probes"][key] = [{k: _plain(v) for k, v in dataclasses.asdict(x).items()
+                                       if not ((k == "body" and v == -1) or (k == "offset" and v == 0.0))}
+                                      for x in items]
     return out
 
 
@@ -41,12 +49,22 @@ def body_dict(b: BodyConfig) -> dict:
     out = {"shape": b.shape.name} | {k: _plain(v) for k, v in b.shape.to_keys().items()}
     for f in dataclasses.fields(b):
         v = getattr(b, f.name)
-        if f.name == "shape" or v == f.default:
+        if f.name in ("shape", "base_dir") or v == f.default:
             continue
         if f.name == "accelerometers":
             v = [{"name": n, "position": list(p)} for n, p in v]
+        if f.name == "prescribed":
+            v = {name: _signal_value(form, data) for name, form, data in v}
         out[f.name] = _plain(v)
     return out
+
+
+def _signal_value(form, data):
+    if form == "table":
+        return {"table": _plain(data)}
+    if form == "constant":
+        return data[0] if len(data) == 1 else list(data)
+    return data  # "module:function"
 
 
 def describe(scene: Scene) -> str:
