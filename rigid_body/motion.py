@@ -118,13 +118,16 @@ def _pitch_q(deg, dim):
     return np.array([math.cos(half), 0.0, math.sin(half), 0.0])
 
 
-def translation(motion: Prescribed, x0, t: float):
-    """(position (3,), velocity (3,), acceleration (3,)) of the CG at time t, world."""
+def translation(motion: Prescribed, x0, t: float, previous=None, dt: float = 0.0):
+    """(position (3,), velocity (3,), acceleration (3,)) of the CG at time t, world. A velocity
+    signal is integrated over the last step from the previous position when there is one (a
+    callable's Simpson rule is then accurate to O(dt^5) per step), else from 0."""
     d = motion.dim
     if motion.velocity is not None:
         s = motion.velocity
-        return (np.asarray(x0, float) + _to3(s.integral(0.0, t), d), _to3(s.value(t), d),
-                _to3(s.slope(t), d))
+        x = (previous.x + _to3(s.integral(t - dt, t), d) if previous is not None and dt > 0
+             else np.asarray(x0, float) + _to3(s.integral(0.0, t), d))
+        return x, _to3(s.value(t), d), _to3(s.slope(t), d)
     if motion.displacement is not None:
         s = motion.displacement
         return (np.asarray(x0, float) + _to3(s.value(t), d), _to3(s.slope(t), d),
@@ -137,7 +140,7 @@ def state_at(motion: Prescribed, x0, pitch0: float, t: float, previous: Optional
     """The body state at t. x0: initial CG (3,); pitch0 [deg]. Accelerations: the signal's
     slope, or with `previous` the change of velocity over the step dt (what an accelerometer on
     the moving body would read)."""
-    x, v, a = translation(motion, x0, t)
+    x, v, a = translation(motion, x0, t, previous, dt)
     deg = pitch0 + (float(motion.pitch.value(t)[0]) if motion.pitch is not None else 0.0)
     rate = float(motion.pitch.slope(t)[0]) if motion.pitch is not None else 0.0
     q = _pitch_q(deg, motion.dim)

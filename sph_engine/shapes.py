@@ -278,6 +278,15 @@ class Circle(_Ball):
     dims = (2,)
     volume = property(lambda self: math.pi * self.r ** 2)
 
+    def particles(self, dp, layers=1, fill="exact", center=None, rot=None):
+        """Rings at the layer depths, ~dp apart along them (as the extrusions: no staircase)."""
+        rings = [disc_samples(self.r - d, dp) for d in layer_depths(dp, layers, fill)
+                 if self.r - d > 0.25 * dp]
+        if not rings:
+            return super().particles(dp, layers, fill, center, rot)
+        pts = np.concatenate(rings, axis=1)
+        return np.ascontiguousarray(pts), np.ascontiguousarray(self.surface(pts)[1])
+
     def uniform_inertia(self, mass):
         ixz = mass * (3 * self.r ** 2 + 1.0) / 12.0  # the unit-depth prism about x and z
         return np.diag([ixz, 0.5 * mass * self.r ** 2, ixz])
@@ -444,6 +453,52 @@ def polygon_surface(v, pts):
     return np.where(inside, -d, d), n
 
 
+def ring_offset(ring, depth: float):
+    """A counter-clockwise ring (2, K) moved `depth` inward: every edge shifted along its inward
+    normal, corners where the shifted neighbours meet (the miter). None when the ring collapses
+    there (an edge reverses or the ring crosses itself: the shape is thinner than 2 depth)."""
+    if depth == 0.0:
+        return ring
+    e = np.roll(ring, -1, axis=1) - ring
+    t = e / np.linalg.norm(e, axis=0)
+    n = np.stack([-t[1], t[0]])                 # inward (left) normals of a CCW ring
+    n_prev = np.roll(n, 1, axis=1)
+    denom = 1.0 + (n * n_prev).sum(axis=0)
+    if np.any(denom < 1e-6):                     # a spike: the neighbours fold back
+        return None
+    out = ring + depth * (n + n_prev) / denom
+    e2 = np.roll(out, -1, axis=1) - out
+    if np.any((e2 * e).sum(axis=0) <= 0.0):      # an edge shrank past zero and reversed
+        return None
+    try:
+        return polygon_check(np.concatenate([out, out[:, :1]], axis=1).T)
+    except ShapeError:
+        return None
+
+
+def ring_samples(ring, dp: float) -> np.ndarray:
+    """Points (2, N) along a closed ring at arc-length spacing ~dp, at the centres of N equal
+    arcs from vertex 0 (a ring symmetric about vertex 0 gives symmetric points)."""
+    closed = np.concatenate([ring, ring[:, :1]], axis=1)
+    seg = np.linalg.norm(np.diff(closed, axis=1), axis=0)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(3, int(round(cum[-1] / dp)))
+    s = (np.arange(n) + 0.5) * cum[-1] / n
+    return np.stack([np.interp(s, cum, closed[0]), np.interp(s, cum, closed[1])])
+
+
+def disc_samples(r: float, dp: float) -> np.ndarray:
+    n = max(3, int(round(2 * math.pi * r / dp)))
+    a = (np.arange(n) + 0.5) * 2 * math.pi / n
+    return np.stack([r * np.cos(a), r * np.sin(a)])
+
+
+def layer_depths(dp: float, layers: int, fill: str) -> list:
+    """Depths below the surface of the body's particle layers: cell centres (k + 1/2) dp for the
+    `exact` fill, k dp (the first on the surface) for `paper`."""
+    return [(k + 0.5) * dp if fill == "exact" else k * dp for k in range(layers)]
+
+
 class Extrusion(Shape):
     """A 2D section extruded along one axis: `section_surface(uv)` gives the section's signed
     distance and normal in its plane, `section_moments` its area and second moments. 2D shapes
@@ -501,6 +556,55 @@ class Extrusion(Shape):
             n[:, both] = g / np.linalg.norm(g, axis=0)
         return d, n
 
+    def section_layer(self, depth: float, dp: float):
+        """Points (2, N) of the section's layer `depth` inside its boundary, ~dp apart; None
+        when the section is thinner than that."""
+        raise NotImplementedError
+
+    def particles(self, dp, layers=1, fill="exact", center=None, rot=None):
+        """Body particles that follow the surface (no lattice staircase on slanted or curved
+        faces, which would make the slamming load ring as each step is wetted): 2D, `layers`
+        rings at the layer depths, ~dp apart along them; 3D, those rings repeated along the
+        extrusion every ~dp, and the end caps filled with rings down to the section's middle.
+        Pose-independent (body axes). The fluid displaced is still the lattice points inside."""
+        depths = layer_depths(dp, layers, fill)
+        rings = []
+        for d in depths:
+            ring = self.section_layer(d, dp)
+            if ring is None:
+                break
+            rings.append(ring)
+        if not rings:  # thinner than a particle: the lattice points inside, as any shape
+            return super().particles(dp, layers, fill, center, rot)
+        if self.dim == 2:
+            pts = np.concatenate(rings, axis=1)
+        else:
+            cap = list(rings)
+            d = depths[-1] + dp
+            while True:  # the caps are solid: rings down to the middle of the section
+                ring = self.section_layer(d, dp)
+                if ring is None:
+                    break
+                cap.append(ring)
+                d += dp
+            cap_pts = np.concatenate(cap, axis=1)
+            side_pts = np.concatenate(rings, axis=1)
+            na = max(1, int(round(self.length / dp)))
+            step = self.length / na
+            along = (-0.5 * self.length + (np.arange(na) + 0.5) * step if fill == "exact"
+                     else -0.5 * self.length + np.arange(na + 1) * step)
+            end = 0.5 * self.length - np.abs(along)  # depth below the nearer cap
+            blocks = []
+            for a, e in zip(along, end):
+                sec = cap_pts if e < depths[-1] + 0.5 * dp else side_pts
+                b = np.zeros((3, sec.shape[1]))
+                b[self._section_axes()] = sec
+                b[self.axis] = a
+                blocks.append(b)
+            pts = np.concatenate(blocks, axis=1)
+        _, n = self.surface(pts)
+        return np.ascontiguousarray(pts), np.ascontiguousarray(n)
+
     def uniform_inertia(self, mass):
         """I = m (tr C - C), C the mass-normalised second moments: the section's in its plane,
         L^2/12 along the extrusion (2D: unit depth along y)."""
@@ -538,6 +642,10 @@ class Polygon(Extrusion):
 
     def section_moments(self):
         return self._area, self._moments
+
+    def section_layer(self, depth, dp):
+        ring = ring_offset(self.ring, depth)
+        return None if ring is None else ring_samples(ring, dp)
 
 
 def wedge_vertices(deadrise: float, breadth: float, height: float = 0.0):
@@ -611,6 +719,9 @@ class Cylinder(Extrusion):
     def section_moments(self):
         return math.pi * self.r ** 2, np.array([0.25 * self.r ** 2, 0.0, 0.25 * self.r ** 2])
 
+    def section_layer(self, depth, dp):
+        return disc_samples(self.r - depth, dp) if self.r - depth > 0.25 * dp else None
+
 
 @register
 class WedgePrism(Extrusion):
@@ -641,3 +752,6 @@ class WedgePrism(Extrusion):
 
     def section_moments(self):
         return self.section.section_moments()
+
+    def section_layer(self, depth, dp):
+        return self.section.section_layer(depth, dp)

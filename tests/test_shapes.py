@@ -81,10 +81,9 @@ def test_circle_particles_lie_in_the_layers_inside_its_surface(dp):
     d = np.linalg.norm(offsets, axis=0) - 0.3
     assert np.all(d < 0) and np.all(d >= -2 * dp - 1e-12)
     np.testing.assert_allclose(normals, offsets / np.linalg.norm(offsets, axis=0))
-    # on the fluid lattice: world positions are cell centres (k + 1/2) dp
-    world = offsets + np.array([[1.0], [1.0]])
-    frac = np.abs((world / dp - 0.5) - np.round(world / dp - 0.5))
-    assert frac.max() < 1e-9
+    # on rings at the layer depths dp/2 and 3 dp/2 (not a lattice staircase)
+    layer = -d / dp
+    assert np.min(np.abs(layer[:, None] - np.array([0.5, 1.5])), axis=1).max() < 1e-9
 
 
 def test_displaced_fluid_converges_to_the_circle_area():
@@ -204,3 +203,187 @@ def test_a_pitched_body_must_fit_the_tank_as_it_starts():
     parse_scene(scene_2d(body), "t.toml")
     with pytest.raises(SceneError, match="does not fit in the tank along axis"):
         parse_scene(scene_2d(body | {"pitch": 60.0}), "t.toml")
+
+
+# --- polygons, wedges, cylinders, wedge prisms ---------------------------------------------
+from sph_engine.shapes import Cylinder, Polygon, Wedge, WedgePrism, ring_offset  # noqa: E402
+
+
+def _segment_distance(v, pts):
+    """Brute-force distance from points (2, M) to the closed ring v (2, K)."""
+    best = np.full(pts.shape[1], np.inf)
+    for i in range(v.shape[1]):
+        a, b = v[:, i], v[:, (i + 1) % v.shape[1]]
+        e = b - a
+        s = np.clip(((pts - a[:, None]) * e[:, None]).sum(0) / (e @ e), 0, 1)
+        best = np.minimum(best, np.linalg.norm(pts - (a[:, None] + s * e[:, None]), axis=0))
+    return best
+
+
+def test_polygon_distance_sign_and_normals_against_brute_force():
+    # an L-shaped (non-convex) polygon, given clockwise: the shape turns it counter-clockwise
+    ring = [[0, 0], [0, 2], [1, 2], [1, 1], [2, 1], [2, 0], [0, 0]]
+    poly = Polygon(2, ring)
+    assert poly.volume == pytest.approx(3.0)
+    np.testing.assert_allclose(poly.origin, [5 / 6, 5 / 6])  # the L's centroid
+    pts = RNG.uniform(-0.5, 2.5, (2, 500)) - poly.origin[:, None]
+    d, n = poly.surface(pts)
+    np.testing.assert_allclose(np.abs(d), _segment_distance(poly.ring, pts), atol=1e-12)
+    world = pts + poly.origin[:, None]
+    inside = ((world[0] > 0) & (world[0] < 2) & (world[1] > 0) & (world[1] < 1)) | \
+             ((world[0] > 0) & (world[0] < 1) & (world[1] > 0) & (world[1] < 2))
+    np.testing.assert_array_equal(d < 0, inside)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=0), 1.0)
+    # moving an outside point a little along its normal moves it that much further out; the
+    # distance is 1-Lipschitz everywhere
+    step = 1e-4
+    d2, _ = poly.surface(pts + step * n)
+    out = d > 2 * step
+    np.testing.assert_allclose(d2[out] - d[out], step, atol=1e-9)
+    assert np.all(np.abs(d2 - d) <= step + 1e-12)
+
+
+def test_polygon_mass_properties_match_a_monte_carlo_integral():
+    ring = [[0, 0], [3, 0], [2, 1.5], [0.5, 2], [0, 0]]
+    poly = Polygon(2, ring)
+    pts = RNG.uniform(-3, 3, (2, 400_000))
+    inside = poly.inside(pts)
+    area = inside.mean() * 36
+    assert poly.volume == pytest.approx(area, rel=0.01)
+    x, z = pts[:, inside]
+    assert abs(x.mean()) < 0.01 and abs(z.mean()) < 0.01  # body axes: the CG at the origin
+    m = 2.0
+    inertia = poly.mass_properties(m).inertia
+    np.testing.assert_allclose(inertia[0, 0], m * ((z * z).mean() + 1 / 12), rtol=0.02)
+    np.testing.assert_allclose(inertia[2, 2], m * ((x * x).mean() + 1 / 12), rtol=0.02)
+    np.testing.assert_allclose(inertia[1, 1], m * (x * x + z * z).mean(), rtol=0.02)
+    np.testing.assert_allclose(inertia[0, 2], -m * (x * z).mean(), atol=0.02 * inertia[1, 1])
+
+
+def test_wedge_is_the_deadrise_triangle_with_its_keel_down():
+    w = Wedge(2, 30.0, 0.4)
+    zc = 0.2 * math.tan(math.radians(30))
+    assert w.volume == pytest.approx(0.2 * zc)
+    np.testing.assert_allclose(w.origin, [0, 2 * zc / 3])  # triangle centroid above the keel
+    np.testing.assert_allclose(w.keel, [0, -2 * zc / 3])
+    d, n = w.surface(np.array([[0.1], [0.0]]) + w.keel[:, None] + np.array([[0], [0.1 * math.tan(math.radians(30))]]))
+    assert abs(d[0]) < 1e-12  # the face point at x = 0.1
+    np.testing.assert_allclose(n[:, 0], [math.sin(math.radians(30)), -math.cos(math.radians(30))])
+    with_deck = Wedge(2, 30.0, 0.4, height=0.2)
+    assert with_deck.volume == pytest.approx(0.2 * zc + 0.4 * (0.2 - zc))
+
+
+def test_cylinder_distance_and_inertia_closed_forms():
+    r, length = 0.2, 1.0
+    for axis in "xyz":
+        c = Cylinder(3, r, length, axis)
+        a = "xyz".index(axis)
+        pts = RNG.uniform(-0.8, 0.8, (3, 400))
+        radial = np.linalg.norm(np.delete(pts, a, axis=0), axis=0) - r
+        axial = np.abs(pts[a]) - 0.5 * length
+        exact = np.where((radial > 0) & (axial > 0), np.hypot(radial, axial), np.maximum(radial, axial))
+        np.testing.assert_allclose(c.surface(pts)[0], exact, atol=1e-12)
+        inertia = np.diag(c.mass_properties(3.0).inertia)
+        expected = np.full(3, 3.0 * (3 * r * r + length ** 2) / 12)
+        expected[a] = 0.5 * 3.0 * r * r
+        np.testing.assert_allclose(inertia, expected)
+    assert Cylinder(3, r, length).volume == pytest.approx(math.pi * r * r * length)
+
+
+def test_wedge_prism_is_the_wedge_extruded_along_y():
+    wp, w = WedgePrism(3, 25.0, 0.5, 0.8), Wedge(2, 25.0, 0.5)
+    assert wp.volume == pytest.approx(w.volume * 0.8)
+    pts = RNG.uniform(-0.3, 0.3, (3, 300))
+    pts[1] *= 0.5  # within the length: the section's distance governs
+    d3, _ = wp.surface(pts)
+    d2, _ = w.surface(pts[[0, 2]])
+    inner = np.abs(pts[1]) - 0.4 < np.minimum(d2, 0)
+    np.testing.assert_allclose(d3[inner], d2[inner], atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", [Wedge(2, 30.0, 0.4, 0.16), Circle(2, 0.15),
+                                   Polygon(2, [[0, 0], [0.4, 0], [0.4, 0.1], [0, 0.3], [0, 0]])])
+def test_2d_body_particles_follow_the_surface_at_the_layer_depths(shape):
+    dp = 0.01
+    for fill, depths in (("exact", [0.5, 1.5]), ("paper", [0.0, 1.0])):
+        pts, n = shape.particles(dp, 2, fill)
+        d, _ = shape.surface(pts)
+        # every particle sits on one of the layers (no lattice staircase)
+        assert np.min(np.abs(-d[:, None] / dp - np.array(depths)[None, :]), axis=1).max() < 1e-6
+        # neighbours along a layer are about dp apart
+        outer = np.abs(-d / dp - depths[0]) < 1e-6
+        q = pts[:, outer]
+        gaps = np.sort(np.linalg.norm(q[:, :, None] - q[:, None, :], axis=0), axis=1)[:, 1]
+        assert gaps.max() < 1.3 * dp and gaps.min() > 0.5 * dp
+        np.testing.assert_allclose(np.linalg.norm(n, axis=0), 1.0)
+
+
+def test_extruded_body_particles_close_the_caps():
+    c = Cylinder(3, 0.1, 0.2, "y")
+    dp = 0.02
+    pts, _ = c.particles(dp, 2)
+    d, _ = c.surface(pts)
+    assert d.max() < 0 and d.min() > -2 * dp - 1e-9  # inside, within the two layers
+    # the cap layer is solid: points near the axis at the ends
+    cap = np.abs(np.abs(pts[1]) - (0.1 - 0.5 * dp)) < 1e-9
+    assert np.linalg.norm(pts[[0, 2]][:, cap], axis=0).min() < 1.5 * dp
+
+
+def test_ring_offset_collapses_past_half_the_thickness():
+    poly = Polygon(2, [[0, 0], [1, 0], [1, 0.1], [0, 0.1], [0, 0]])
+    assert ring_offset(poly.ring, 0.04) is not None
+    assert ring_offset(poly.ring, 0.06) is None
+
+
+@pytest.mark.parametrize("body,key,text", [
+    ({"shape": "polygon", "vertices": [[0, 0], [1, 0], [1, 1]]}, "vertices", "open"),
+    ({"shape": "polygon", "vertices": [[0, 0], [1, 1], [1, 0], [0, 1], [0, 0]]}, "vertices",
+     "intersects itself"),
+    ({"shape": "polygon", "vertices": [[0, 0], [1, 0], [2, 0], [0, 0]]}, "vertices", "no area"),
+    ({"shape": "polygon", "vertices": [[0, 0], [1, 0], [1, "a"], [0, 0]]}, "vertices[2][1]", "number"),
+    ({"shape": "wedge", "deadrise": 0.0, "breadth": 0.4}, "deadrise", "between 0 and 90"),
+    ({"shape": "wedge", "deadrise": 90.0, "breadth": 0.4}, "deadrise", "between 0 and 90"),
+    ({"shape": "wedge", "deadrise": -5, "breadth": 0.4}, "deadrise", "between 0 and 90"),
+    ({"shape": "wedge", "deadrise": 30.0}, "breadth", "missing"),
+    ({"shape": "wedge", "deadrise": 30.0, "breadth": 0.4, "height": 0.01}, "height", "chine"),
+])
+def test_bad_2d_section_keys_are_named(body, key, text):
+    with pytest.raises(SceneError, match=rf"body\[0\]\.{re_escape(key)}.*{text}"):
+        parse_scene(scene_2d({**body, "center": [1.0, 1.0], "density": 500.0}))
+
+
+def re_escape(s):
+    import re
+    return re.escape(s)
+
+
+@pytest.mark.parametrize("body,key,text", [
+    ({"shape": "cylinder", "radius": 0.1, "length": 0.3, "axis": "w"}, "axis", "not one of"),
+    ({"shape": "cylinder", "radius": -0.1, "length": 0.3}, "radius", "positive"),
+    ({"shape": "wedge_prism", "deadrise": 120.0, "breadth": 0.4, "length": 0.3}, "deadrise", "between"),
+    ({"shape": "wedge", "deadrise": 30.0, "breadth": 0.4}, "shape", "2D shape"),
+])
+def test_bad_3d_shape_keys_are_named(body, key, text):
+    scene = {"tank": {"size": [2.0, 1.0, 1.5]}, "fluid": [{"min": [0, 0, 0], "max": [2.0, 1.0, 0.8]}],
+             "sph": {"dp": 0.1}, "time": {"end": 0.01},
+             "body": [{**body, "center": [1.0, 0.5, 1.2], "density": 500.0}]}
+    with pytest.raises(SceneError, match=rf"body\[0\]\.{key}.*{text}"):
+        parse_scene(scene)
+
+
+@pytest.mark.parametrize("body", [
+    {"shape": "wedge", "deadrise": 20.0, "breadth": 0.5, "height": 0.2, "center": [1.0, 1.0]},
+    {"shape": "polygon", "vertices": [[0, 0], [0.4, 0], [0.4, 0.2], [0, 0.3], [0, 0]],
+     "center": [1.0, 1.0]},
+])
+def test_a_2d_section_body_runs_and_round_trips_through_toml(body):
+    import tomllib
+    from services.scene import to_toml
+    scene = parse_scene(scene_2d({**body, "density": 500.0}))
+    again = parse_scene(tomllib.loads(to_toml(scene_to_dict(scene))))
+    assert again.bodies == scene.bodies
+    run = build_run(scene)
+    assert (run.p.kind == BODY).sum() > 0
+    from sph_engine.solver import advance
+    advance(run, 0.01)
+    assert np.isfinite(run.p.pos).all()
