@@ -114,10 +114,15 @@ def surface_at(xy, pos, rho, mass, kind, opts):
     xy = np.asarray(xy, float).reshape(opts.dim - 1, -1)
     radius = support_factor(opts.kernel_id) * opts.h
     inv_h, alpha = 1.0 / opts.h, normalisation(opts.kernel_id, opts.dim, opts.h)
-    fluid = kind == FLUID
+    fluid = np.flatnonzero(kind == FLUID)
+    order = fluid[np.argsort(pos[0, fluid], kind="stable")]  # by x: each gauge takes a slice
+    xs = pos[0, order]
     out = np.empty(xy.shape[1])
     for g in range(xy.shape[1]):
-        sel = fluid & np.all(np.abs(pos[:-1] - xy[:, g:g + 1]) < radius, axis=0)
+        lo, hi = np.searchsorted(xs, [xy[0, g] - radius, xy[0, g] + radius])
+        sel = order[lo:hi]
+        if opts.dim == 3:
+            sel = sel[np.abs(pos[1, sel] - xy[1, g]) < radius]
         out[g] = _level(np.ascontiguousarray(xy[:, g]), np.ascontiguousarray(pos[:, sel]),
                         mass[sel] / rho[sel], opts.kernel_id, inv_h, alpha, radius,
                         opts.dp / 8.0)

@@ -25,6 +25,8 @@ class ProbeSample(NamedTuple):
     level: np.ndarray           # (G,) free-surface elevation [m] (NaN: dry)
     section_force: np.ndarray   # (S, dim) fluid force on each section [N] (2D: per m), world
     section_moment: np.ndarray  # (S, 1 or 3) about the body's CG [N m], world
+    loads_step: int = 0         # the step whose loads the sections are (as on the loads
+    loads_t: float = 0.0        # channel: the last step taken, its start time)
 
 
 def _axis_index(axis: str, dim: int) -> int:
@@ -90,7 +92,9 @@ class ProbeSampler:
             scratch = run.wrench_scratch[b]
             f[i] = scratch[:dim, mask].sum(axis=1)
             m[i] = scratch[dim:, mask].sum(axis=1)
-        return ProbeSample(run.step, run.t, pts, pressure, level, f, m)
+        last = max(run.step - 1, 0)
+        return ProbeSample(run.step, run.t, pts, pressure, level, f, m, last,
+                           run.t - run.dt if run.step > 0 else 0.0)
 
 
 class ProbeLog:

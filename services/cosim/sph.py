@@ -108,8 +108,8 @@ def probe_messages(sample, sampler, dim):
     if sampler.section_names:
         moments = [schemas.vec3((0.0, -m[0], 0.0)) if dim == 2 else schemas.vec3(m)
                    for m in sample.section_moment]  # 2D: the (x, z) moment is minus y's
-        out.append(("section_loads", schemas.SectionLoads(
-            step=sample.step, sim_time=sample.t, names=sampler.section_names,
+        out.append(("section_loads", schemas.SectionLoads(  # stamped like the loads channel
+            step=sample.loads_step, sim_time=sample.loads_t, names=sampler.section_names,
             force=[v3(f) for f in sample.section_force], moment=moments)))
     return out
 
