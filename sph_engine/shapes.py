@@ -476,6 +476,32 @@ def ring_offset(ring, depth: float):
         return None
 
 
+def ear_clip(ring) -> list:
+    """Triangles (i, j, k), counter-clockwise, covering a simple counter-clockwise ring (2, K)."""
+    idx = list(range(ring.shape[1]))
+    tris = []
+
+    def cross(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    guard = 0
+    while len(idx) > 3 and guard < 10 * ring.shape[1] ** 2:
+        guard += 1
+        for n in range(len(idx)):
+            i, j, k = idx[n - 1], idx[n], idx[(n + 1) % len(idx)]
+            a, b, c = ring[:, i], ring[:, j], ring[:, k]
+            if cross(a, b, c) <= 0:  # a reflex (or flat) corner is not an ear
+                continue
+            others = [m for m in idx if m not in (i, j, k)]
+            if any(cross(a, b, ring[:, m]) >= 0 and cross(b, c, ring[:, m]) >= 0
+                   and cross(c, a, ring[:, m]) >= 0 for m in others):
+                continue
+            tris.append((i, j, k))
+            idx.pop(n)
+            break
+    tris.append(tuple(idx))
+    return tris
+
+
 def ring_samples(ring, dp: float) -> np.ndarray:
     """Points (2, N) along a closed ring at arc-length spacing ~dp, at the centres of N equal
     arcs from vertex 0 (a ring symmetric about vertex 0 gives symmetric points)."""
@@ -560,6 +586,34 @@ class Extrusion(Shape):
         """Points (2, N) of the section's layer `depth` inside its boundary, ~dp apart; None
         when the section is thinner than that."""
         raise NotImplementedError
+
+    def section_ring(self) -> np.ndarray:
+        """The section's boundary as a counter-clockwise ring (2, K) (curves as polygons)."""
+        raise NotImplementedError
+
+    def surface_mesh(self, depth_2d: float = 1.0):
+        """A closed triangle mesh of the surface, 3D body axes: (vertices (V, 3), faces (F, 3)),
+        outward-wound; 2D shapes extruded over depth_2d along y (for viewers)."""
+        ring = self.section_ring()
+        k = ring.shape[1]
+        axis, length = (self.axis, self.length) if self.dim == 3 else (1, depth_2d)
+        u, v = [a for a in range(3) if a != axis]
+        verts = np.zeros((2 * k, 3))
+        for side, a in enumerate((-0.5 * length, 0.5 * length)):
+            verts[side * k:(side + 1) * k, u] = ring[0]
+            verts[side * k:(side + 1) * k, v] = ring[1]
+            verts[side * k:(side + 1) * k, axis] = a
+        faces = []
+        for i in range(k):
+            j = (i + 1) % k
+            faces += [(i, j, k + j), (i, k + j, k + i)]
+        cap = ear_clip(ring)
+        faces += [(c, b, a) for a, b, c in cap] + [(k + a, k + b, k + c) for a, b, c in cap]
+        faces = np.array(faces, np.int64)
+        # wind outward: (u, v, axis) may be a left-handed order of the axes
+        if np.linalg.det(np.eye(3)[[u, v, axis]]) < 0:
+            faces = faces[:, ::-1]
+        return verts, faces
 
     def particles(self, dp, layers=1, fill="exact", center=None, rot=None):
         """Body particles that follow the surface (no lattice staircase on slanted or curved
@@ -647,6 +701,9 @@ class Polygon(Extrusion):
         ring = ring_offset(self.ring, depth)
         return None if ring is None else ring_samples(ring, dp)
 
+    def section_ring(self):
+        return self.ring
+
 
 def wedge_vertices(deadrise: float, breadth: float, height: float = 0.0):
     """The ring of a symmetric wedge, keel at the origin pointing down (-z): chines at
@@ -722,6 +779,9 @@ class Cylinder(Extrusion):
     def section_layer(self, depth, dp):
         return disc_samples(self.r - depth, dp) if self.r - depth > 0.25 * dp else None
 
+    def section_ring(self):
+        return disc_samples(self.r, 2 * math.pi * self.r / 48)
+
 
 @register
 class WedgePrism(Extrusion):
@@ -755,3 +815,6 @@ class WedgePrism(Extrusion):
 
     def section_layer(self, depth, dp):
         return self.section.section_layer(depth, dp)
+
+    def section_ring(self):
+        return self.section.ring

@@ -221,7 +221,11 @@ def test_scene_message_draws_every_registered_shape():
     from sph_engine.shapes import SHAPES
     heli = load_scene("heli-drop-calm").bodies[0].shape
     made = {"box": SHAPES["box"](2, size=(0.5, 0.3)), "circle": SHAPES["circle"](2, radius=0.2),
-            "sphere": SHAPES["sphere"](3, radius=0.3), "stl": heli}
+            "sphere": SHAPES["sphere"](3, radius=0.3), "stl": heli,
+            "polygon": SHAPES["polygon"](2, [[0, 0], [1, 0], [1, 1], [0.5, 0.4], [0, 1], [0, 0]]),
+            "wedge": SHAPES["wedge"](2, 30.0, 0.4),
+            "cylinder": SHAPES["cylinder"](3, 0.1, 0.5, "x"),
+            "wedge_prism": SHAPES["wedge_prism"](3, 20.0, 0.4, 0.8)}
     assert set(made) == set(SHAPES)  # a new shape: say here how it is drawn
     for name, shape in made.items():
         sent = scene_message(shape, shape.dim)
@@ -241,6 +245,16 @@ def test_scene_message_draws_every_registered_shape():
     assert np.allclose(_rotate((o.w, o.x, o.y, o.z), [0, 0, 1]), [0, 1, 0])
     assert (c.size.x, c.size.z, c.bottom_scale, c.top_scale) == (0.4, DEPTH_2D, 1.0, 1.0)
     assert scene_message(made["sphere"], 3).entities[0].spheres[0].size.y == 0.6
+    # the section shapes as closed, outward-wound meshes of the right volume
+    import trimesh
+    for name in ("polygon", "wedge", "cylinder", "wedge_prism"):
+        t = scene_message(made[name], made[name].dim).entities[0].triangles[0]
+        mesh = trimesh.Trimesh(np.array([[p.x, p.y, p.z] for p in t.points]),
+                               np.asarray(t.indices).reshape(-1, 3), process=False)
+        assert mesh.is_watertight and mesh.volume > 0, name
+        depth = DEPTH_2D if made[name].dim == 2 else 1.0
+        exact = made[name].volume * depth if made[name].dim == 2 else made[name].volume
+        assert mesh.volume == pytest.approx(exact, rel=0.01 if name == "cylinder" else 1e-9), name
     t = scene_message(heli, 3).entities[0].triangles[0]
     pts = np.array([[p.x, p.y, p.z] for p in t.points])
     assert np.array_equal(pts, heli.mesh.vertices)  # body axes, CG at the origin, as the physics

@@ -44,7 +44,8 @@ def scene_message(shape, dim: int, name: str = "body"):
     """The body's shape as a foxglove.SceneUpdate: one entity in frame "body" (body axes, CG at
     the origin), frame-locked so it follows the recorded world -> body transform, lifetime
     forever. Meshes as a triangle list, boxes as a cube, spheres as a sphere, 2D circles as a
-    cylinder along y; any other shape as its bounding box (the entity's metadata says which)."""
+    cylinder along y, polygons, wedges, cylinders and prisms as their triangle mesh; any other
+    shape as its bounding box (the entity's metadata says which)."""
     from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
     msg = SceneUpdate()
     e = msg.entities.add(frame_id="body", id=name, frame_locked=True)
@@ -58,6 +59,15 @@ def scene_message(shape, dim: int, name: str = "body"):
         tri.indices.extend(int(i) for i in np.asarray(shape.mesh.faces).ravel())
         tri.color.r, tri.color.g, tri.color.b, tri.color.a = SHAPE_COLOR
         drawn = f"triangles ({len(shape.mesh.faces)})"
+    elif hasattr(shape, "surface_mesh"):  # polygons, wedges, cylinders, prisms: their mesh
+        verts, faces = shape.surface_mesh(DEPTH_2D)
+        tri = e.triangles.add()
+        _identity(tri.pose)
+        for x, y, z in verts:
+            tri.points.add(x=float(x), y=float(y), z=float(z))
+        tri.indices.extend(int(i) for i in faces.ravel())
+        tri.color.r, tri.color.g, tri.color.b, tri.color.a = SHAPE_COLOR
+        drawn = f"triangles ({len(faces)})"
     elif kind in ("sphere", "circle"):
         d = 2.0 * float(shape.values["radius"])
         if kind == "sphere":
