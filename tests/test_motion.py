@@ -157,3 +157,32 @@ def test_a_motion_table_from_a_csv_file(tmp_path):
                       tmp_path)
     scene = load_scene(str(path))
     assert scene.bodies[0].prescribed == (("velocity", "table", ((0.0, 0.0, -1.0), (1.0, 0.0, -2.0))),)
+
+
+def test_a_prescribed_body_through_the_stack_follows_its_motion_and_logs_its_loads(tmp_path):
+    """The body service drives a prescribed body (it does not integrate the loads) and the log
+    has the fluid force on it, the same as in one process."""
+    from services.cosim.launcher import launch
+    from services.logs.read import by_topic, records
+    path = _tank_with("""
+        shape = "wedge"
+        deadrise = 30.0
+        breadth = 0.2
+        center = [0.5, 0.54]
+        mass = 1.0
+        motion = "prescribed"
+        prescribed = { velocity = [0.0, -1.0] }
+        """, tmp_path)
+    over = {"sph.dp": 0.02, "time.end": 0.05}
+    res = launch(str(path), over, out_dir=str(tmp_path), quiet=True)
+    assert res.ok, res.message
+    recs, _ = records(res.log)
+    states = by_topic(recs, "/body/state")
+    z = np.array([r.msg.position.z for r in states])
+    t = np.array([r.msg.sim_time for r in states])
+    np.testing.assert_allclose(z, 0.54 - t, atol=1e-12)
+    fz = np.array([r.msg.force.z for r in by_topic(recs, "/sph/loads")])
+    assert fz.max() > 10.0  # the wedge is in the water by the end: the log has its load
+    run, _ = timed_run(load_scene(str(path), over), quiet=True)
+    inproc = np.array([h[4][2] for h in run.bodies[0].history])
+    np.testing.assert_allclose(fz, inproc[:len(fz)], rtol=1e-9, atol=1e-9)

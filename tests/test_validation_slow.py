@@ -144,3 +144,25 @@ def test_light_body_explicit_coupling_stays_bounded(added_mass):
     a = np.array([h[3][2] for h in run.bodies[0].history])
     assert np.all(np.isfinite(a)) and np.abs(a).max() < 2000.0
     assert abs(run.bodies[0].state.v[2]) < 3.5
+
+
+def test_wedge_entry_force_between_von_karman_and_wagner_and_peak_cp_within_25pct():
+    """30-degree wedge at constant speed, three resolutions (c/dp at the chines 16 to 33): the
+    force coefficient between the two theories and the peak Cp within 25 % of Wagner's, at
+    each; measured 16.5 / 16.3 / 15.6 and 7.49 / 6.72 / 8.05."""
+    res = run_case("wedge-entry-2d", quiet=True)
+    assert len(res["runs"]) >= 3
+    for r in res["runs"]:
+        th = r["theory"]
+        assert th["von_karman"] <= r["force_coefficient"] <= th["wagner"], r
+        assert r["cp_error"] <= 0.25, r
+    assert res["passed"]
+
+
+def test_probes_read_hydrostatics_and_gauges_the_level_and_the_front():
+    res = run_case("probes-hydrostatic", quiet=True)
+    assert len(res["runs"]) >= 3
+    for r in res["runs"]:
+        assert r["error"] <= 0.02 and r["max_gauge_error_dp"] <= 0.25, r
+        assert r["front_gap_over_tolerance"] <= 1.0, r
+    assert res["passed"]

@@ -39,7 +39,8 @@ def _probe_run(scene_name, dp, overrides, probes, quiet, record_front=False):
                 "break's particle front at a row of bed gauges",
       gate=f"probes within {PROBE_GATE:.0%} of rho0 g H (depths {PROBE_DEPTHS[0]:g}-"
            f"{PROBE_DEPTHS[-1]:g} H), gauges within dp/{1 / GAUGE_GATE:g} of H, averaged over the "
-           "last quarter of the run; bed gauges' front within a gauge spacing + 2h of the particles'",
+           "last quarter of the run; on the dam break (at 2 dp) the bed gauges' front within a gauge "
+           "spacing + 2h of the particles'",
       dps=(0.04, 0.02, 0.01), ladder=(0.04, 0.02, 0.01), dim=2,
       summary="pressure probes and wave gauges in still water, bed gauges on the dam break")
 def probes_hydrostatic(dps, quiet=False, overrides=None, plot=None) -> dict:
@@ -61,13 +62,14 @@ def probes_hydrostatic(dps, quiet=False, overrides=None, plot=None) -> dict:
         p_err = np.abs(p - rho0 * g * (depth - z)) / (rho0 * g * depth)
         lv = log.array("level")[late].mean(axis=0)
         lv_err = np.abs(lv - depth) / scene.sph.dp
-        # the dam break: a gauge every 2 dp along the bed
-        dam = case_scene("dam-break-2d", dp, overrides)
+        # the dam break, at twice the spacing (its own case's resolutions: 25-50 across at
+        # 0.04-0.02) with a gauge every 2 dp along the bed
+        dam = case_scene("dam-break-2d", 2 * scene.sph.dp, overrides)
         spacing = 2 * dam.sph.dp
         xs = np.arange(0.5 * spacing, dam.tank_size[0], spacing)
         dprobes = {"probes.gauge": [{"name": f"bed{k:03d}", "position": [float(x)]}
                                     for k, x in enumerate(xs)], "probes.every": 20}
-        _, drun, dcompile, dlog, fronts = _probe_run("dam-break-2d", dp, overrides, dprobes, quiet,
+        _, drun, dcompile, dlog, fronts = _probe_run("dam-break-2d", dam.sph.dp, overrides, dprobes, quiet,
                                                      record_front=True)
         levels = dlog.array("level")  # one per sample, as the fronts
         wet = np.isfinite(levels)
