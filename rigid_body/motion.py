@@ -21,6 +21,7 @@ from typing import Callable, NamedTuple, Optional
 import numpy as np
 
 from .dynamics import BodyState
+from .quaternion import pitch_quaternion
 
 
 class Signal(NamedTuple):
@@ -83,6 +84,8 @@ def from_callable(f: Callable, n: int) -> Signal:
 
     def slope(t):
         eps = 1e-6 * max(1.0, abs(t))
+        if t < eps:  # one-sided at the start: f need not exist before t = 0
+            return (value(t + eps) - value(t)) / eps
         return (value(t + eps) - value(t - eps)) / (2.0 * eps)
 
     return Signal(value, integral, slope, n)
@@ -112,12 +115,6 @@ def _to3(v, dim):
     return np.array([v[0], 0.0, v[1]]) if dim == 2 else v
 
 
-def _pitch_q(deg, dim):
-    # nose-up about +y; in 2D the (x, z) angle is minus that (shapes.pitch_quaternion)
-    half = 0.5 * math.radians(deg if dim == 3 else -deg)
-    return np.array([math.cos(half), 0.0, math.sin(half), 0.0])
-
-
 def translation(motion: Prescribed, x0, t: float, previous=None, dt: float = 0.0):
     """(position (3,), velocity (3,), acceleration (3,)) of the CG at time t, world. A velocity
     signal is integrated over the last step from the previous position when there is one (a
@@ -143,7 +140,7 @@ def state_at(motion: Prescribed, x0, pitch0: float, t: float, previous: Optional
     x, v, a = translation(motion, x0, t, previous, dt)
     deg = pitch0 + (float(motion.pitch.value(t)[0]) if motion.pitch is not None else 0.0)
     rate = float(motion.pitch.slope(t)[0]) if motion.pitch is not None else 0.0
-    q = _pitch_q(deg, motion.dim)
+    q = pitch_quaternion(deg, motion.dim)
     omega = np.array([0.0, math.radians(rate if motion.dim == 3 else -rate), 0.0])  # about y
     alpha = np.zeros(3)
     if previous is not None and dt > 0:

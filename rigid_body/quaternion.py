@@ -42,3 +42,12 @@ def about_axis(axis, angle):
     q[0] = np.cos(0.5 * angle)
     q[1 + axis] = np.sin(0.5 * angle)
     return q
+
+
+def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
+    """Attitude (w, x, y, z) of a nose-up pitch of `deg`: x runs forward to aft, so nose-up is a
+    positive rotation about +y; in 2D the body turns the (x, z) plane the other way (a 2D angle
+    is minus the pitch about +y). The one place this convention lives (sph_engine.shapes and
+    rigid_body.motion use it)."""
+    half = 0.5 * np.radians(deg if dim == 3 else -deg)
+    return np.array([np.cos(half), 0.0, np.sin(half), 0.0])

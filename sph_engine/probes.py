@@ -13,9 +13,9 @@ function: ~1 inside, 0 outside, 1/2 on the surface; a still lattice puts it exac
 top layer + dp/2). Found from above in steps of dp/8, then linearly between them. A dry column
 (sigma never reaches 1/2: no fluid, or a film thinner than about a particle) reads NaN.
 
-Both take a brute-force pass over a preselected set of fluid particles (those within the
-support box of the points): exact whatever the sort state of the particle arrays, and cheap
-for the tens of points an experiment has (O(N) selection + O(points x near)).
+Both sum over candidates found by sorting the fluid by x once per sample and slicing the
+support box around each point: exact whatever the sort state of the particle arrays, and
+O(N log N + points x neighbours) however far apart the points are.
 """
 import math
 
@@ -28,13 +28,14 @@ from .kinds import FLUID
 
 
 @njit(parallel=True, cache=True)
-def _interpolate(points, pos, value, vol, kernel, inv_h, alpha, radius2, out):
+def _interpolate(points, start, cand, pos, value, vol, kernel, inv_h, alpha, radius2, out):
+    """Probe k sums over the candidates cand[start[k]:start[k + 1]] (particle indices)."""
     dim, m = points.shape
-    n = pos.shape[1]
     for k in prange(m):
         num = 0.0
         den = 0.0
-        for j in range(n):
+        for c in range(start[k], start[k + 1]):
+            j = cand[c]
             r2 = 0.0
             for a in range(dim):
                 d = points[a, k] - pos[a, j]
@@ -47,11 +48,23 @@ def _interpolate(points, pos, value, vol, kernel, inv_h, alpha, radius2, out):
         out[k] = num / den if den > 0.0 else 0.0
 
 
-def _near(points, pos, kind, radius):
-    """Fluid particles within the support box around the points."""
-    lo = points.min(axis=1) - radius
-    hi = points.max(axis=1) + radius
-    return (kind == FLUID) & np.all((pos >= lo[:, None]) & (pos <= hi[:, None]), axis=0)
+def _candidates(points, pos, fluid, radius):
+    """Per point, the fluid particles within the support box around it, as (start, indices)
+    into the fluid subset: each probe pays for its own neighbourhood, however far apart the
+    probes are."""
+    x = pos[0, fluid]
+    order = np.argsort(x, kind="stable")
+    xs = x[order]
+    lists = []
+    for k in range(points.shape[1]):
+        lo, hi = np.searchsorted(xs, [points[0, k] - radius, points[0, k] + radius])
+        idx = order[lo:hi]
+        for a in range(1, points.shape[0]):
+            idx = idx[np.abs(pos[a, fluid][idx] - points[a, k]) < radius]
+        lists.append(idx)
+    start = np.zeros(len(lists) + 1, np.int64)
+    start[1:] = np.cumsum([len(i) for i in lists])
+    return start, (np.concatenate(lists) if lists else np.zeros(0, np.int64)).astype(np.int64)
 
 
 def pressure_at(points, pos, rho, mass, kind, opts, b):
@@ -61,13 +74,14 @@ def pressure_at(points, pos, rho, mass, kind, opts, b):
     if points.shape[1] == 0:
         return out
     radius = support_factor(opts.kernel_id) * opts.h
-    sel = _near(points, pos, kind, radius)
-    if not sel.any():
+    fluid = np.flatnonzero(kind == FLUID)
+    if fluid.size == 0:
         return out
-    p = pressure_field(rho[sel], opts.rho0, b, opts.gamma)
-    _interpolate(points, np.ascontiguousarray(pos[:, sel]), p, mass[sel] / rho[sel],
-                 opts.kernel_id, 1.0 / opts.h, normalisation(opts.kernel_id, opts.dim, opts.h),
-                 radius * radius, out)
+    start, cand = _candidates(points, pos, fluid, radius)
+    p = pressure_field(rho[fluid], opts.rho0, b, opts.gamma)
+    _interpolate(points, start, cand, np.ascontiguousarray(pos[:, fluid]), p,
+                 mass[fluid] / rho[fluid], opts.kernel_id, 1.0 / opts.h,
+                 normalisation(opts.kernel_id, opts.dim, opts.h), radius * radius, out)
     return out
 
 

@@ -67,11 +67,10 @@ def _positive_definite(inertia, key="inertia"):
 
 
 def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
-    """Attitude (w, x, y, z) of an initial nose-up pitch: x runs forward to aft, so nose-up is a
-    positive rotation about +y. In 2D the body turns the (x, z) plane the other way (a 2D angle
-    is minus the pitch about +y). The one place this convention lives."""
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_euler("y", deg if dim == 3 else -deg, degrees=True).as_quat(scalar_first=True)
+    """Attitude (w, x, y, z) of an initial nose-up pitch (rigid_body.quaternion.pitch_quaternion:
+    nose-up is a positive rotation about +y; a 2D angle is minus that)."""
+    from rigid_body.quaternion import pitch_quaternion as q  # imported on use: no numba here
+    return q(deg, dim)
 
 
 def pitch_rotation(deg: float, dim: int) -> np.ndarray:
@@ -161,8 +160,15 @@ class Shape:
         raise NotImplementedError
 
     def inside(self, pts, depth: float = 0.0):
+        """Points more than `depth` inside; the signed distance only for points within the
+        bounding box (the stability guard asks this of every fluid particle each step)."""
         pts = np.asarray(pts, float).reshape(self.dim, -1)
-        return self.surface(pts)[0] < -depth
+        lo, hi = (np.asarray(b, float)[:, None] for b in self.bounds)
+        near = np.flatnonzero(np.all((pts > lo + depth) & (pts < hi - depth), axis=0))
+        mask = np.zeros(pts.shape[1], bool)
+        if near.size:
+            mask[near] = self.surface(pts[:, near])[0] < -depth
+        return mask
 
     def deep_inside_test(self, dp: float):
         """The guard's test (fluid past the outer layer's centres), or None when too costly."""
@@ -280,8 +286,8 @@ class Circle(_Ball):
 
     def particles(self, dp, layers=1, fill="exact", center=None, rot=None):
         """Rings at the layer depths, ~dp apart along them (as the extrusions: no staircase)."""
-        rings = [disc_samples(self.r - d, dp) for d in layer_depths(dp, layers, fill)
-                 if self.r - d > 0.25 * dp]
+        rings = [r for r in (disc_layer(self.r, d, dp) for d in layer_depths(dp, layers, fill))
+                 if r is not None]
         if not rings:
             return super().particles(dp, layers, fill, center, rot)
         pts = np.concatenate(rings, axis=1)
@@ -390,7 +396,9 @@ def polygon_check(vertices, key="vertices"):
     area = 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
     if abs(area) <= 1e-12 * scale * scale:
         raise ShapeError(key, "the polygon has no area")
-    return np.ascontiguousarray((v if area > 0 else v[::-1]).T)
+    # clockwise rings are reversed keeping their first corner (particles are laid out
+    # symmetrically about it)
+    return np.ascontiguousarray((v if area > 0 else np.roll(v[::-1], 1, axis=0)).T)
 
 
 def _segments_meet(a, b, c, d) -> bool:
@@ -422,9 +430,18 @@ def polygon_moments(v):
     return float(area), c, np.array([suu, suv, svv]) / area
 
 
-def polygon_surface(v, pts):
+def polygon_surface(v, pts, chunk: int = 8192):
     """Signed distance (> 0 outside) and outward normal of the nearest surface point, for a
-    counter-clockwise polygon v (2, K) and points (2, M)."""
+    counter-clockwise polygon v (2, K) and points (2, M); in chunks of points (the work arrays
+    are (2, K, chunk))."""
+    pts = np.asarray(pts, float)
+    if pts.shape[1] > chunk:
+        parts = [_polygon_surface(v, pts[:, i:i + chunk]) for i in range(0, pts.shape[1], chunk)]
+        return np.concatenate([d for d, _ in parts]), np.concatenate([n for _, n in parts], axis=1)
+    return _polygon_surface(v, pts)
+
+
+def _polygon_surface(v, pts):
     a = v[:, :, None]                        # (2, K, 1) edge starts
     e = (np.roll(v, -1, axis=1) - v)[:, :, None]
     rel = pts[:, None, :] - a                # (2, K, M)
@@ -517,6 +534,11 @@ def disc_samples(r: float, dp: float) -> np.ndarray:
     n = max(3, int(round(2 * math.pi * r / dp)))
     a = (np.arange(n) + 0.5) * 2 * math.pi / n
     return np.stack([r * np.cos(a), r * np.sin(a)])
+
+
+def disc_layer(r: float, depth: float, dp: float):
+    """The ring `depth` inside a disc of radius r, ~dp apart; None past its middle."""
+    return disc_samples(r - depth, dp) if r - depth > 0.25 * dp else None
 
 
 def layer_depths(dp: float, layers: int, fill: str) -> list:
@@ -630,8 +652,15 @@ class Extrusion(Shape):
             rings.append(ring)
         if not rings:  # thinner than a particle: the lattice points inside, as any shape
             return super().particles(dp, layers, fill, center, rot)
+        extra = None
+        if len(rings) < len(depths):
+            # the section is thinner than the layers somewhere (a ring collapsed): the lattice
+            # points deeper than the last ring fill the rest, so the wall keeps its thickness
+            lat, _ = super().particles(dp, layers, fill, center, rot)
+            deep = -self.surface(lat)[0] > depths[len(rings) - 1] + 0.5 * dp
+            extra = lat[:, deep]
         if self.dim == 2:
-            pts = np.concatenate(rings, axis=1)
+            pts = np.concatenate(rings + ([extra] if extra is not None else []), axis=1)
         else:
             cap = list(rings)
             d = depths[-1] + dp
@@ -655,6 +684,8 @@ class Extrusion(Shape):
                 b[self._section_axes()] = sec
                 b[self.axis] = a
                 blocks.append(b)
+            if extra is not None:
+                blocks.append(extra[:, np.abs(extra[self.axis]) < 0.5 * self.length - depths[-1] - 0.5 * dp])
             pts = np.concatenate(blocks, axis=1)
         _, n = self.surface(pts)
         return np.ascontiguousarray(pts), np.ascontiguousarray(n)
@@ -674,8 +705,8 @@ class Extrusion(Shape):
 @register
 class Polygon(Extrusion):
     """A polygon in the x-z plane (2D): `vertices` = [[x, z], ...], a closed ring (the first
-    point repeated last), not self-intersecting, in the shape's own coordinates; the CG defaults
-    to the area centroid (`origin`)."""
+    point repeated last), not self-intersecting, in the shape's own coordinates; the CG is the
+    area centroid (`origin`, in those coordinates)."""
     name = "polygon"
     dims = (2,)
     keys = {"vertices": ("points", REQUIRED, "corners [[x, z], ...], the first repeated last")}
@@ -736,7 +767,13 @@ class Wedge(Polygon):
     keys = _WEDGE_KEYS
 
     def __init__(self, dim, deadrise, breadth, height=0.0):
-        super().__init__(dim, wedge_vertices(deadrise, breadth, height))
+        try:
+            super().__init__(dim, wedge_vertices(deadrise, breadth, height))
+        except ShapeError as e:
+            if e.key != "vertices":
+                raise
+            raise ShapeError("deadrise", f"{deadrise} deg with breadth {breadth} makes no wedge: "
+                                         f"{e}") from None
         self.values = {"deadrise": float(deadrise), "breadth": float(breadth), "height": float(height)}
 
     @property
@@ -745,7 +782,7 @@ class Wedge(Polygon):
         return -self._origin
 
 
-_AXES = {"x": 0, "y": 1, "z": 2}
+AXES = {"x": 0, "y": 1, "z": 2}
 
 
 @register
@@ -759,13 +796,13 @@ class Cylinder(Extrusion):
             "axis": ("string", "y", "axis direction: x, y or z")}
 
     def __init__(self, dim, radius, length, axis="y"):
-        if axis not in _AXES:
+        if axis not in AXES:
             raise ShapeError("axis", f"{axis!r} is not one of x, y, z")
         for key, v in (("radius", radius), ("length", length)):
             if not v > 0:
                 raise ShapeError(key, f"must be positive, got {v}")
         super().__init__(dim, radius=float(radius), length=float(length), axis=axis)
-        self.axis, self.length, self.r = _AXES[axis], float(length), float(radius)
+        self.axis, self.length, self.r = AXES[axis], float(length), float(radius)
 
     def section_bounds(self):
         return np.full(2, -self.r), np.full(2, self.r)
@@ -777,7 +814,7 @@ class Cylinder(Extrusion):
         return math.pi * self.r ** 2, np.array([0.25 * self.r ** 2, 0.0, 0.25 * self.r ** 2])
 
     def section_layer(self, depth, dp):
-        return disc_samples(self.r - depth, dp) if self.r - depth > 0.25 * dp else None
+        return disc_layer(self.r, depth, dp)
 
     def section_ring(self):
         return disc_samples(self.r, 2 * math.pi * self.r / 48)
@@ -803,6 +840,12 @@ class WedgePrism(Extrusion):
     def origin(self):
         o = self.section.origin
         return np.array([o[0], 0.0, o[1]])
+
+    @property
+    def keel(self) -> np.ndarray:
+        """The keel line's middle in body axes (about the CG)."""
+        k = self.section.keel
+        return np.array([k[0], 0.0, k[1]])
 
     def section_bounds(self):
         return self.section.section_bounds()

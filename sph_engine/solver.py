@@ -76,6 +76,7 @@ class Run:
     interact: Callable
     b: float
     t: float = 0.0
+    t_last: float = 0.0      # start time of the last step taken (what its loads are stamped with)
     step: int = 0
     dt: float = 0.0
     dt_limit: str = ""
@@ -251,6 +252,7 @@ def step(run: Run) -> float:
     if run.bodies:
         couple_bodies(run, dt)  # loads at n+1/2 -> body pose at n+1
         place_bodies(run)
+    run.t_last = run.t
     run.t += dt
     run.step += 1
     run.dt = dt

@@ -142,6 +142,15 @@ def test_a_callable_from_the_scenes_folder_drives_the_body(tmp_path):
     ('motion = "fixed"\nvelocity = [0.0, 1.0]', r"velocity", "fixed body"),
     ('motion = "prescribed"\nprescribed = { velocity = { file = "missing.csv" } }',
      r"prescribed\.velocity\.file", "cannot read"),
+    ('motion = "prescribed"\nprescribed = { displacement = [0.0, -0.1] }',
+     r"prescribed\.displacement", "must be 0 at t = 0"),
+    ('motion = "prescribed"\nprescribed = { velocity = [0.0, -1.0], pitch = 5.0 }',
+     r"prescribed\.pitch", "must be 0 at t = 0"),
+    ('motion = "prescribed"\nprescribed = { pitch = { table = [[0.0, 2.0], [1.0, 3.0]] } }',
+     r"prescribed\.pitch", "must be 0 at t = 0"),
+    ('motion = "fixed"\nfixed = ["x"]', r"fixed", "free body"),
+    ('motion = "prescribed"\nprescribed = { velocity = "nofile.py:f" }', r"prescribed\.velocity",
+     "no such file"),
 ])
 def test_bad_motion_input_is_named(body, key, text, tmp_path):
     path = _tank_with('shape = "box"\nsize = [0.1, 0.1]\ncenter = [0.5, 0.7]\nmass = 1.0\n' + body,
@@ -186,3 +195,33 @@ def test_a_prescribed_body_through_the_stack_follows_its_motion_and_logs_its_loa
     run, _ = timed_run(load_scene(str(path), over), quiet=True)
     inproc = np.array([h[4][2] for h in run.bodies[0].history])
     np.testing.assert_allclose(fz, inproc[:len(fz)], rtol=1e-9, atol=1e-9)
+
+
+def test_a_scene_module_is_found_by_file_and_survives_write_back(tmp_path):
+    """A module in the scene's folder wins over one of the same name on sys.path (here the
+    standard library's `signal`), and the resolved scene names it by absolute file, so the
+    scene written elsewhere (as in every log) loads again."""
+    import tomllib
+    from services.scene import scene_to_dict, to_toml
+    (tmp_path / "signal.py").write_text("def sink(t):\n    return [0.0, -0.5]\n")
+    path = _tank_with('shape = "box"\nsize = [0.1, 0.1]\ncenter = [0.5, 0.7]\nmass = 1.0\n'
+                      'motion = "prescribed"\nprescribed = { velocity = "signal:sink" }', tmp_path)
+    scene = load_scene(str(path))
+    (_, form, spec), = scene.bodies[0].prescribed
+    assert form == "callable" and spec == f"{(tmp_path / 'signal.py').resolve()}:sink"
+    elsewhere = tmp_path / "other"
+    elsewhere.mkdir()
+    (elsewhere / "copy.toml").write_text(to_toml(scene_to_dict(scene)))
+    again = load_scene(str(elsewhere / "copy.toml"))
+    assert again.bodies == scene.bodies
+    from services.assemble.bodies import motion_of
+    m = motion_of(again.bodies[0], 2)
+    np.testing.assert_allclose(m.velocity.value(0.3), [0.0, -0.5])
+
+
+def test_a_callable_that_needs_t_ge_0_is_not_called_before_the_start(tmp_path):
+    (tmp_path / "roots.py").write_text("import math\ndef v(t):\n    return [0.0, -math.sqrt(t)]\n")
+    path = _tank_with('shape = "box"\nsize = [0.1, 0.1]\ncenter = [0.5, 0.7]\nmass = 1.0\n'
+                      'motion = "prescribed"\nprescribed = { velocity = "roots:v" }', tmp_path)
+    run, _ = timed_run(load_scene(str(path), {"time.end": 0.005}), quiet=True)
+    assert np.isfinite(run.bodies[0].history[-1][1]).all()

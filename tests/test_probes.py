@@ -110,6 +110,9 @@ def test_sections_covering_the_body_add_up_to_its_loads():
     ({"pressure": [{"name": "a", "position": [0.5, 0.2]}, {"name": "a", "position": [0.6, 0.2]}]},
      r"probes\.pressure\[1\]\.name", "already"),
     ({"gauge": [{"position": [2.0]}]}, r"probes\.gauge\[0\]\.position", "outside the tank"),
+    ({"gauge": [{"position": [0.01]}]}, r"probes\.gauge\[0\]\.position", "kernel support"),
+    ({"section": [{"body": 0, "axis": "x", "min": 0.3, "max": 0.5}]}, r"probes\.section\[0\]",
+     "misses body 0"),
     ({"gauge": [{"position": [0.5, 0.5]}]}, r"probes\.gauge\[0\]\.position", "expected 1 entries"),
     ({"section": [{"body": 0, "axis": "x", "min": 0.2, "max": 0.1}]}, r"probes\.section\[0\]", "below"),
     ({"section": [{"body": 0, "axis": "q", "min": 0.0, "max": 0.1}]}, r"probes\.section\[0\]\.axis",
@@ -173,10 +176,12 @@ section = [{ name = "left", body = 0, axis = "x", min = -0.1, max = 0.0 },
     _, _, gnames, g = probe_table(recs, "/sph/wave_gauges")
     assert gnames == ["g"] and abs(g["level"][0, 0] - 0.5) < 0.01
     # sections are stamped like the loads: left + right = the fluid force of that step
-    _, sst, _, sec = probe_table(recs, "/sph/section_loads")
-    loads = {r.msg.step: r.msg.force.z for r in recs if r.topic.endswith("/sph/loads")}
-    for k, s in zip(sst[1:], sec["force"][1:]):
-        assert s[:, 2].sum() == pytest.approx(loads[int(k)], rel=1e-9, abs=1e-9)
+    st, sst, _, sec = probe_table(recs, "/sph/section_loads")
+    loads = {r.msg.step: (r.msg.sim_time, r.msg.force.z) for r in recs if r.topic.endswith("/sph/loads")}
+    assert sst[0] == 1  # none before the first step: the first is step 1's loads (sampled at 2)
+    for k, t_k, s in zip(sst, st, sec["force"]):
+        assert t_k == loads[int(k)][0]  # the same stamp, bit for bit
+        assert s[:, 2].sum() == pytest.approx(loads[int(k)][1], rel=1e-9, abs=1e-9)
     files = {p.name for p in export_csv(res.log, tmp_path / "csv")}
     assert {"pressure_probes.csv", "wave_gauges.csv", "section_loads.csv"} <= files
     with open(tmp_path / "csv" / "pressure_probes.csv") as fh:

@@ -387,3 +387,27 @@ def test_a_2d_section_body_runs_and_round_trips_through_toml(body):
     from sph_engine.solver import advance
     advance(run, 0.01)
     assert np.isfinite(run.p.pos).all()
+
+
+def test_a_clockwise_ring_gives_the_same_symmetric_particles():
+    ccw = Polygon(2, [[0, 0], [0.2, 0.1], [0.2, 0.2], [-0.2, 0.2], [-0.2, 0.1], [0, 0]])
+    cw = Polygon(2, [[0, 0], [-0.2, 0.1], [-0.2, 0.2], [0.2, 0.2], [0.2, 0.1], [0, 0]])
+    for poly in (ccw, cw):
+        pts, _ = poly.particles(0.01, 2)
+        np.testing.assert_allclose(np.sort(pts[0]), np.sort(-pts[0]), atol=1e-12)
+        assert abs(pts[0].sum()) < 1e-9
+
+
+def test_a_thin_wedge_keeps_its_wall_thickness_where_rings_collapse():
+    """A 5-degree wedge with a deck 10 dp above the keel: the fourth ring collapses (the
+    chines' corners are too sharp for it), lattice points fill that depth, so fluid still
+    meets `layers` dp of wall where the body is that thick."""
+    from sph_engine.shapes import layer_depths
+    dp, layers = 0.01, 4
+    w = Wedge(2, 5.0, 0.8, height=0.1)
+    assert [w.section_layer(d, dp) is not None for d in layer_depths(dp, layers, "exact")] == \
+        [True, True, True, False]
+    pts, _ = w.particles(dp, layers)
+    d, _ = w.surface(pts)
+    assert d.max() < 0 and d.min() >= -layers * dp - 1e-9
+    assert (-d > 3 * dp).sum() > 20  # the fourth layer's depth is filled

@@ -147,9 +147,10 @@ def test_light_body_explicit_coupling_stays_bounded(added_mass):
 
 
 def test_wedge_entry_force_between_von_karman_and_wagner_and_peak_cp_within_25pct():
-    """30-degree wedge at constant speed, three resolutions (c/dp at the chines 16 to 33): the
+    """30-degree wedge at constant speed, three resolutions: the
     force coefficient between the two theories and the peak Cp within 25 % of Wagner's, at
-    each; measured 16.5 / 16.3 / 15.6 and 7.49 / 6.72 / 8.05."""
+    each (c/dp at the end of the run 16 to 33); measured 16.5 / 16.3 / 15.6 and 7.49 / 6.72 /
+    8.05."""
     res = run_case("wedge-entry-2d", quiet=True)
     assert len(res["runs"]) >= 3
     for r in res["runs"]:

@@ -44,9 +44,9 @@ def motion_of(cfg: BodyConfig, dim: int):
         elif form == "table":
             rows = np.asarray(data, float)
             signals[name] = motion.table(rows[:, 0], rows[:, 1:])
-        else:
+        else:  # the scene resolved it to a spec that finds it from anywhere
             from ..scene.parse import import_callable
-            f = import_callable(cfg.base_dir or "<scene>", f"prescribed.{name}", data, cfg.base_dir)
+            f, _ = import_callable("<scene>", f"body ({cfg.shape.name}).prescribed.{name}", data, "")
             signals[name] = motion.from_callable(f, n)
     return motion.Prescribed(dim, **signals)
 

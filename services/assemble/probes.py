@@ -11,10 +11,9 @@ from typing import NamedTuple
 import numpy as np
 
 from sph_engine.probes import pressure_at, surface_at
+from sph_engine.shapes import AXES
 
 from ..scene import Scene
-
-AXES = {"x": 0, "y": 1, "z": 2}
 
 
 class ProbeSample(NamedTuple):
@@ -25,8 +24,8 @@ class ProbeSample(NamedTuple):
     level: np.ndarray           # (G,) free-surface elevation [m] (NaN: dry)
     section_force: np.ndarray   # (S, dim) fluid force on each section [N] (2D: per m), world
     section_moment: np.ndarray  # (S, 1 or 3) about the body's CG [N m], world
-    loads_step: int = 0         # the step whose loads the sections are (as on the loads
-    loads_t: float = 0.0        # channel: the last step taken, its start time)
+    loads_step: int = -1        # the step whose loads the sections are (as on the loads
+    loads_t: float = 0.0        # channel: the last step taken, its start time); -1 before any
 
 
 def _axis_index(axis: str, dim: int) -> int:
@@ -92,9 +91,7 @@ class ProbeSampler:
             scratch = run.wrench_scratch[b]
             f[i] = scratch[:dim, mask].sum(axis=1)
             m[i] = scratch[dim:, mask].sum(axis=1)
-        last = max(run.step - 1, 0)
-        return ProbeSample(run.step, run.t, pts, pressure, level, f, m, last,
-                           run.t - run.dt if run.step > 0 else 0.0)
+        return ProbeSample(run.step, run.t, pts, pressure, level, f, m, run.step - 1, run.t_last)
 
 
 class ProbeLog:

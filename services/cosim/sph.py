@@ -7,6 +7,7 @@ import numpy as np
 import schemas
 from sph_engine.eos import pressure_field
 from sph_engine.kinds import FLUID
+from sph_engine.shapes import to_3d
 from sph_engine.solver import StabilityError, advance
 
 from ..assemble.bodies import inside_bodies
@@ -93,8 +94,7 @@ def point_cloud(run):
 def probe_messages(sample, sampler, dim):
     """The probe, gauge and section messages of one ProbeSample (only the kinds the scene has)."""
     def v3(v):
-        v = np.asarray(v, float)
-        return schemas.vec3((v[0], 0.0, v[1]) if dim == 2 else v)
+        return schemas.vec3(to_3d(v, dim, 0.0))
     out = []
     if sampler.names:
         out.append(("pressure_probes", schemas.PressureProbes(
@@ -105,12 +105,13 @@ def probe_messages(sample, sampler, dim):
             step=sample.step, sim_time=sample.t, names=sampler.gauge_names,
             positions=[v3((*xy, z)) for xy, z in zip(sampler.gauge_xy.T, sample.level)],
             level=sample.level.tolist())))
-    if sampler.section_names:
-        moments = [schemas.vec3((0.0, -m[0], 0.0)) if dim == 2 else schemas.vec3(m)
-                   for m in sample.section_moment]  # 2D: the (x, z) moment is minus y's
+    if sampler.section_names and sample.loads_step >= 0:  # no loads before the first step
+        wrenches = [wrench_to_3d(np.concatenate([f, m]), dim)
+                    for f, m in zip(sample.section_force, sample.section_moment)]
         out.append(("section_loads", schemas.SectionLoads(  # stamped like the loads channel
             step=sample.loads_step, sim_time=sample.loads_t, names=sampler.section_names,
-            force=[v3(f) for f in sample.section_force], moment=moments)))
+            force=[schemas.vec3(f) for f, _ in wrenches],
+            moment=[schemas.vec3(m) for _, m in wrenches])))
     return out
 
 

@@ -65,7 +65,6 @@ class BodyConfig:
     prescribed: tuple = ()        # ((signal, form, data), ...): signal "velocity",
                                   # "displacement" or "pitch"; form "constant" (numbers),
                                   # "table" (rows (t, values...)) or "callable" ("module:function")
-    base_dir: str = ""            # where a callable's module may also be found (the scene's folder)
 
     @property
     def moves_freely(self) -> bool:

@@ -73,12 +73,15 @@ def _scalar(src, path, value, typ, choices=None):
     return value
 
 
-def _vector(src, path, value, dim=None):
+def _vector(src, path, value, dim=None, what=None):
+    """A list of numbers; `dim` entries when given (`what` says what they are, by default the
+    tank's axes)."""
     if not isinstance(value, list) or not value:
         raise _err(src, path, f"expected a list of numbers, got {value!r}")
     out = tuple(_scalar(src, f"{path}[{i}]", v, float) for i, v in enumerate(value))
     if dim is not None and len(out) != dim:
-        raise _err(src, path, f"expected {dim} entries (the tank is {dim}D), got {len(out)}")
+        why = what or f"the tank is {dim}D"
+        raise _err(src, path, f"expected {dim} entries ({why}), got {len(out)}")
     return out
 
 
@@ -238,8 +241,16 @@ def _parse_probes(src, table, scene: Scene) -> Probes:
         _check_keys(src, path, t, {"name", "position"})
         if "position" not in t:
             raise _err(src, f"{path}.position", "missing (required)")
-        pos = _vector(src, f"{path}.position", t["position"], dim - 1)
+        pos = _vector(src, f"{path}.position", t["position"], dim - 1,
+                      what="x" if dim == 2 else "x, y")
         in_tank(path, pos, range(dim - 1))
+        from sph_engine.options import support_factor
+        reach = support_factor(scene.sph.kernel_id) * scene.sph.h
+        for d in range(dim - 1):  # the colour sum of the fluid alone halves at a wall
+            if min(pos[d], size[d] - pos[d]) < reach:
+                raise _err(src, f"{path}.position", f"{pos[d]} is within the kernel support "
+                           f"({reach:.4g} m) of a wall along axis {d}, where a gauge cannot read "
+                           f"the level; keep it {reach:.4g} m from the walls")
         gauges.append(Gauge(name_of(path, t, f"g{i}"), pos))
     sections = []
     for i, t in enumerate(_probe_list(src, "probes.section", table.get("section"))):
@@ -255,6 +266,12 @@ def _parse_probes(src, table, scene: Scene) -> Probes:
         lo, hi = (_scalar(src, f"{path}.{e}", t[e], float) for e in ("min", "max"))
         if not lo < hi:
             raise _err(src, path, f"min = {lo} must be below max = {hi}")
+        shape = scene.bodies[k].shape
+        a = {"x": 0, "y": 1, "z": 2}[axis] if dim == 3 else {"x": 0, "z": 1}[axis]
+        blo, bhi = (float(np.asarray(v)[a] + shape.origin[a]) for v in shape.bounds)
+        if hi <= blo or lo >= bhi:
+            raise _err(src, path, f"[{lo}, {hi}] along {axis} misses body {k}, which spans "
+                       f"[{blo:.4g}, {bhi:.4g}] in its shape's coordinates")
         sections.append(Section(name_of(path, t, f"s{i}"), k, axis, lo, hi))
     return Probes(every, tuple(pressure), tuple(gauges), tuple(sections))
 
@@ -328,8 +345,7 @@ def _parse_shape(src, path, b, dim):
         raise _err(src, f"{path}.{e.key}", str(e)) from None
 
 
-# every shape takes these (base_dir is derived: the scene's folder)
-_BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)} - {"base_dir"}
+_BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)}  # every shape takes these
 
 
 def _parse_bodies(src, tables, tank_size) -> tuple:
@@ -383,7 +399,7 @@ def _parse_bodies(src, tables, tank_size) -> tuple:
         cfg = BodyConfig(shape=shape, center=center, density=density, mass=mass, velocity=vel,
                          fixed=tuple(fixed), added_mass=added, inertia=inertia,
                          pitch=float(pitch), accelerometers=tuple(acc), motion=motion,
-                         prescribed=prescribed, base_dir=_base_dir(src) if prescribed else "")
+                         prescribed=prescribed)
         try:  # the mass properties exist (a bad inertia is named now, not in a service)
             shape.mass_properties(cfg.body_mass, inertia or None)
         except ShapeError as e:
@@ -409,6 +425,9 @@ def _parse_motion(src, path, b, dim):
     if motion != "free" and "velocity" in b:
         raise _err(src, f"{path}.velocity", f"a {motion} body's velocity comes from its motion"
                    + (" (prescribed)" if motion == "prescribed" else " (zero)") + "; remove this key")
+    if motion != "free" and b.get("fixed"):
+        raise _err(src, f"{path}.fixed", f"holds degrees of freedom of a free body; a {motion} "
+                   "body moves only as its motion says")
     if motion != "prescribed":
         if spec is not None:
             raise _err(src, f"{path}.prescribed", f"only with motion = \"prescribed\" (this body "
@@ -426,8 +445,14 @@ def _parse_motion(src, path, b, dim):
     for name in ("velocity", "displacement", "pitch"):
         if name in spec:
             n = 1 if name == "pitch" else dim
-            out.append((name, *_signal(src, f"{path}.prescribed.{name}", spec[name], n,
-                                       _base_dir(src))))
+            where = f"{path}.prescribed.{name}"
+            form, data, at0 = _signal(src, where, spec[name], n, _base_dir(src))
+            # the particles are laid out, and the fluid cut, at center and pitch: a
+            # displacement or pitch change must start from zero, or the body jumps into the water
+            if name != "velocity" and np.abs(at0).max() > 1e-12:
+                raise _err(src, where, f"must be 0 at t = 0 (it is {at0.tolist()}); put the "
+                           f"starting {'position in center' if name == 'displacement' else 'attitude in pitch'}")
+            out.append((name, form, data))
     return motion, tuple(out)
 
 
@@ -436,12 +461,12 @@ def _signal(src, path, value, n, base):
     in t; a CSV file of such rows; or "module:function" (imported now, and called at t = 0)."""
     if isinstance(value, str):
         from rigid_body.motion import from_callable
-        f = import_callable(src, path, value, base)
+        f, spec = import_callable(src, path, value, base)
         try:
-            from_callable(f, n).value(0.0)
+            at0 = from_callable(f, n).value(0.0)
         except Exception as e:
             raise _err(src, path, f"{value} cannot give the motion: {e}") from None
-        return "callable", value
+        return "callable", spec, at0
     if isinstance(value, dict):
         _check_keys(src, path, value, {"table", "file"})
         if len(value) != 1:
@@ -460,7 +485,8 @@ def _signal(src, path, value, n, base):
             where = f"{path}.table"
             if not isinstance(rows, list):
                 raise _err(src, where, "expected a list of rows [t, values...]")
-        table = tuple(_vector(src, f"{where}[{i}]", r, n + 1) for i, r in enumerate(rows))
+        table = tuple(_vector(src, f"{where}[{i}]", r, n + 1, what="rows [t, values...]")
+                      for i, r in enumerate(rows))
         if len(table) < 2:
             raise _err(src, where, "expected at least two rows [t, values...]")
         t = [r[0] for r in table]
@@ -468,23 +494,43 @@ def _signal(src, path, value, n, base):
             if not t[i] > t[i - 1]:
                 raise _err(src, where, f"time is not increasing: row {i} has t = {t[i]} after "
                            f"t = {t[i - 1]}")
-        return "table", table
+        rows = np.asarray(table, float)
+        return "table", table, np.array([np.interp(0.0, rows[:, 0], rows[:, j]) for j in range(1, n + 1)])
     if n == 1 and not isinstance(value, list):
-        return "constant", (_scalar(src, path, value, float),)
-    return "constant", _vector(src, path, value, n)
+        v = (_scalar(src, path, value, float),)
+    else:
+        v = _vector(src, path, value, n, what="values")
+    return "constant", v, np.asarray(v)
 
 
 def import_callable(src, path, spec: str, base: str):
-    """The function named "module:function" (the module found on sys.path or in `base`)."""
+    """The function named "module:function" or "file.py:function" -> (function, the spec that
+    finds it again from anywhere). A module or file in the scene's folder `base` is loaded from
+    that file (before sys.path: a scene's `wave.py` is not the standard library's) and the spec
+    becomes its absolute "path/to/file.py:function"; other modules are imported from sys.path."""
     import importlib
-    import sys
-    mod, sep, attr = spec.partition(":")
+    import importlib.util
+    mod, sep, attr = spec.rpartition(":")
     if not sep or not mod or not attr:
-        raise _err(src, path, f"{spec!r}: expected \"module:function\"")
+        raise _err(src, path, f"{spec!r}: expected \"module:function\" or \"file.py:function\"")
+    if mod.endswith(".py"):
+        file = Path(mod) if Path(mod).is_absolute() else Path(base or ".") / mod
+    else:
+        file = Path(base or ".") / (mod.replace(".", "/") + ".py")
     try:
-        if base and base not in sys.path:
-            sys.path.append(base)
-        obj = importlib.import_module(mod)
+        if file.is_file():
+            name = f"ditch_motion_{abs(hash(str(file.resolve())))}"
+            loader = importlib.util.spec_from_file_location(name, file)
+            obj = importlib.util.module_from_spec(loader)
+            loader.loader.exec_module(obj)
+            resolved = f"{file.resolve()}:{attr}"
+        elif mod.endswith(".py"):
+            raise _err(src, path, f"{file}: no such file")
+        else:
+            obj = importlib.import_module(mod)
+            resolved = spec
+    except SceneError:
+        raise
     except Exception as e:
         raise _err(src, path, f"cannot import module {mod!r}: {type(e).__name__}: {e}") from None
     for part in attr.split("."):
@@ -493,7 +539,7 @@ def import_callable(src, path, spec: str, base: str):
         obj = getattr(obj, part)
     if not callable(obj):
         raise _err(src, path, f"{spec} is not callable")
-    return obj
+    return obj, resolved
 
 
 def available_memory() -> int:

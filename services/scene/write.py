@@ -49,7 +49,7 @@ def body_dict(b: BodyConfig) -> dict:
     out = {"shape": b.shape.name} | {k: _plain(v) for k, v in b.shape.to_keys().items()}
     for f in dataclasses.fields(b):
         v = getattr(b, f.name)
-        if f.name in ("shape", "base_dir") or v == f.default:
+        if f.name == "shape" or v == f.default:
             continue
         if f.name == "accelerometers":
             v = [{"name": n, "position": list(p)} for n, p in v]

@@ -66,9 +66,15 @@ def wedge_run(dp, quiet=False, overrides=None):
         if sampler:
             sampler[0](run)
     run, compile_s = timed_run(scene, quiet=quiet, before_stepping=start, on_step=on_step)
-    v = -float(scene.bodies[0].prescribed[0][2][-1])  # the (constant) entry speed
+    name, form, data = scene.bodies[0].prescribed[0]
+    if (name, form) != ("velocity", "constant"):
+        from ..scene import SceneError
+        raise SceneError(f"{WEDGE_SCENE}: the case compares with constant-speed theory; the "
+                         f"body's prescribed motion must be a constant velocity, not {name} ({form})")
+    v = -float(data[-1])  # the entry speed
     water = max(b.max[-1] for b in scene.fluid)
-    keel0 = cfg.center[-1] + cfg.shape.keel[-1]
+    from sph_engine.shapes import pitch_rotation
+    keel0 = cfg.center[-1] + (pitch_rotation(cfg.pitch, scene.dim) @ cfg.shape.keel)[-1]
     t_entry = (keel0 - water) / v
     hist = run.bodies[0].history
     t = np.array([h[0] for h in hist])
@@ -148,7 +154,8 @@ def wedge_entry_2d(dps, quiet=False, overrides=None, plot=None) -> dict:
             "notes": ["error: |peak Cp / 7.40 - 1| (Wagner's peak pressure coefficient)",
                       f"F/rV3t: vertical force per metre over rho V^3 t, mean where c >= "
                       f"{MIN_C_OVER_DP:g} dp (von Karman 9.425, Wagner 23.25)",
-                      "c/dp end: Wagner's wetted half-width over dp when the flow reaches the chines"],
+                      "c/dp end: Wagner's wetted half-width over dp at the end of the run "
+                      "(before the flow reaches the chines)"],
             "runs": runs, "passed": all(r["passed"] for r in runs)}
 
 

@@ -66,7 +66,8 @@ def probes_hydrostatic(dps, quiet=False, overrides=None, plot=None) -> dict:
         # 0.04-0.02) with a gauge every 2 dp along the bed
         dam = case_scene("dam-break-2d", 2 * scene.sph.dp, overrides)
         spacing = 2 * dam.sph.dp
-        xs = np.arange(0.5 * spacing, dam.tank_size[0], spacing)
+        reach = 2.0 * dam.sph.h  # gauges keep the kernel support from the walls
+        xs = np.arange(reach, dam.tank_size[0] - reach, spacing)
         dprobes = {"probes.gauge": [{"name": f"bed{k:03d}", "position": [float(x)]}
                                     for k, x in enumerate(xs)], "probes.every": 20}
         _, drun, dcompile, dlog, fronts = _probe_run("dam-break-2d", dam.sph.dp, overrides, dprobes, quiet,
