@@ -9,7 +9,7 @@ import pytest
 
 from rigid_body import motion
 from services.assemble.inprocess import timed_run
-from services.scene import SceneError, load_scene, parse_scene
+from services.scene import SceneError, load_scene
 
 
 def test_constant_and_table_signals_integrate_exactly():
@@ -201,7 +201,6 @@ def test_a_scene_module_is_found_by_file_and_survives_write_back(tmp_path):
     """A module in the scene's folder wins over one of the same name on sys.path (here the
     standard library's `signal`), and the resolved scene names it by absolute file, so the
     scene written elsewhere (as in every log) loads again."""
-    import tomllib
     from services.scene import scene_to_dict, to_toml
     (tmp_path / "signal.py").write_text("def sink(t):\n    return [0.0, -0.5]\n")
     path = _tank_with('shape = "box"\nsize = [0.1, 0.1]\ncenter = [0.5, 0.7]\nmass = 1.0\n'

@@ -1,6 +1,5 @@
 """The water-entry case (services/validation/entry.py) and the probe checks case, at their
 coarsest resolutions (the gates at three resolutions are in test_validation_slow.py)."""
-import math
 
 import numpy as np
 import pytest

@@ -2,7 +2,6 @@
 known. In the still tank, pressure probes against rho0 g (H - z) and wave gauges against the
 still level; on the dam break, a row of gauges along the bed against the surge front the
 dam-break case measures from the particles."""
-import math
 
 import numpy as np
 
