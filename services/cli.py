@@ -179,7 +179,14 @@ def _cmd_export(args) -> int:
                 (export_vtk(args.log, args.vtk) if args.vtk else [])
     except LogError as e:
         raise SceneError(str(e)) from None
+    if not files:
+        raise SceneError(f"export: {args.log}: nothing to export (no step channel or particle "
+                         f"frame in the log)")
     print(f"{len(files)} files written")
+    from .logs.read import scan
+    sc = scan(args.log, topics=["/no-such-topic"])
+    if not sc.complete:
+        print(f"note: {args.log} is torn ({sc.lost}); exported every complete message before the cut")
     return 0
 
 

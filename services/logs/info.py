@@ -1,11 +1,18 @@
-"""`ditch info`: a log's channels, message counts, sim time span, run and scene."""
-from .read import by_topic, metadata, records
+"""`ditch info`: a log's channels, message counts, sim time span, run and scene; for a torn log
+how far it got and what cut it."""
+from .read import LogError, by_topic, last_step, scan
 
 
 def info(path) -> str:
-    recs, complete = records(path)
-    meta = metadata(path)
-    lines = [f"log       {path}" + ("" if complete else "  (torn: no footer; read up to the cut)")]
+    """The summary text; raises LogError when the file holds no message at all."""
+    sc = scan(path)
+    recs, meta = sc.records, sc.metadata
+    head = f"log       {path}"
+    if not sc.complete:
+        step, t = last_step(recs)
+        head += (f"  (torn: {sc.lost}; read {len(recs)} complete messages"
+                 + (f", up to step {step} at t = {t:.6g} s)" if step is not None else ")"))
+    lines = [head]
     if "run_id" in meta:
         lines.append(f"run       {meta['run_id']}  commit {meta.get('git_commit', '?')[:12]}")
     scene = meta.get("scene", "")
@@ -16,10 +23,13 @@ def info(path) -> str:
     if t:
         lines.append(f"sim time  {min(t):.6g} .. {max(t):.6g} s")
     lines.append(f"{'channel':<44} {'schema':<26} {'messages':>8}")
-    counts = {}
+    counts = {(ch.topic, ""): 0 for ch in sc.channels.values()}
     for r in recs:
+        counts.pop((r.topic, ""), None)
         counts.setdefault((r.topic, r.schema), 0)
         counts[(r.topic, r.schema)] += 1
     for (topic, schema), n in sorted(counts.items()):
-        lines.append(f"{topic:<44} {schema:<26} {n:>8}")
+        lines.append(f"{topic:<44} {schema or '-':<26} {n:>8}")
+    if not recs:
+        raise LogError("\n".join(lines + [f"{path}: no complete message in the file"]))
     return "\n".join(lines)

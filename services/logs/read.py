@@ -6,7 +6,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 
@@ -31,56 +30,87 @@ def _check(path) -> Path:
     return p
 
 
+class _Scan:
+    """One pass over an MCAP file's records in file order (mcap's StreamReader), decoding each
+    message with the schema its channel names: what every reader of this module builds on. It
+    needs no footer or index, so a log cut short by a crash, a kill or a full disk gives every
+    message up to its last complete record. A foreign file reads for what it is: channels
+    whose encoding we cannot decode (JSON, ...) keep their raw bytes with msg None."""
+
+    def __init__(self, path, topics=None, want_messages=True):
+        from mcap.records import Channel, Footer, Message, Metadata, Schema
+        from mcap.stream_reader import StreamReader
+        self.path, self.records, self.metadata = path, [], {}
+        self.complete, self.error, self.channels = False, None, {}
+        schemas, decoders = {}, {}
+        factory = DecoderFactory()
+        with open(path, "rb") as f:
+            try:
+                for rec in StreamReader(f, skip_magic=False).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        self.channels[rec.id] = rec
+                        schema = schemas.get(rec.schema_id)
+                        try:
+                            decoders[rec.id] = (schema, factory.decoder_for(rec.message_encoding, schema))
+                        except Exception:  # a schema we cannot build: keep the raw bytes
+                            decoders[rec.id] = (schema, None)
+                    elif isinstance(rec, Message) and want_messages:
+                        ch = self.channels.get(rec.channel_id)
+                        if ch is None or (topics is not None and not any(t in ch.topic for t in topics)):
+                            continue
+                        schema, decode = decoders.get(rec.channel_id, (None, None))
+                        msg = None
+                        if decode is not None:
+                            try:
+                                msg = decode(rec.data)
+                            except Exception:
+                                msg = None
+                        self.records.append(Record(ch.topic, rec.log_time, rec.sequence,
+                                                   schema.name if schema else "", rec.data, msg))
+                    elif isinstance(rec, Metadata):
+                        self.metadata.update(rec.metadata)
+                    elif isinstance(rec, Footer):
+                        self.complete = True
+            except Exception as e:  # the torn end (EndOfFile, a cut record, a bad CRC)
+                self.error = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+        self.lost = None if self.complete else self.error or "no footer"
+
+
 def records(path, topics=None):
     """Every message of the log in file order (which is step order for each channel). Returns
-    (records, complete) where complete is False for a torn file."""
+    (records, complete): complete is False for a torn file, whose records are every complete
+    message before the cut."""
     p = _check(path)
-    out, complete = [], True
     with open(p, "rb") as f:
-        head = f.read(8)
-        if not head.startswith(b"\x89MCAP"):
+        if not f.read(8).startswith(b"\x89MCAP"):
             raise LogError(f"{p}: not an MCAP file")
-        f.seek(0)
-        try:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            it = reader.iter_decoded_messages(log_time_order=False)
-            for schema, channel, message, decoded in it:
-                if topics is None or any(t in channel.topic for t in topics):
-                    out.append(Record(channel.topic, message.log_time, message.sequence,
-                                      schema.name, message.data, decoded))
-            return out, complete
-        except Exception:
-            pass
-        out, complete = [], False
-        f.seek(0)
-        try:
-            for schema, channel, message, decoded in NonSeekingReader(
-                    f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-                if topics is None or any(t in channel.topic for t in topics):
-                    out.append(Record(channel.topic, message.log_time, message.sequence,
-                                      schema.name, message.data, decoded))
-        except Exception:
-            pass  # the torn end
-    return out, complete
+    scan = _Scan(p, topics)
+    return scan.records, scan.complete
+
+
+def scan(path, topics=None) -> _Scan:
+    """The whole pass (records, metadata, channels, whether the file is complete and why not)."""
+    p = _check(path)
+    with open(p, "rb") as f:
+        if not f.read(8).startswith(b"\x89MCAP"):
+            raise LogError(f"{p}: not an MCAP file")
+    return _Scan(p, topics)
 
 
 def metadata(path) -> dict:
     p = _check(path)
-    meta = {}
-    with open(p, "rb") as f:
-        try:
-            for m in make_reader(f).iter_metadata():
-                meta.update(m.metadata)
-        except Exception:
-            f.seek(0)
-            try:
-                from mcap.records import Metadata
-                for rec in NonSeekingReader(f).stream_reader.records:
-                    if isinstance(rec, Metadata):
-                        meta.update(rec.metadata)
-            except Exception:
-                pass
-    return meta
+    return _Scan(p, want_messages=False).metadata
+
+
+def last_step(recs):
+    """(step, sim time) of the last body state or fluid load in the records, else (None, None):
+    how far a torn log got."""
+    for r in reversed(recs):
+        if r.msg is not None and hasattr(r.msg, "sim_time") and hasattr(r.msg, "step"):
+            return int(r.msg.step), float(r.msg.sim_time)
+    return None, None
 
 
 def scene_of(path):
