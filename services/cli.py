@@ -63,6 +63,9 @@ def _cmd_run(args) -> int:
     from .cosim.launcher import components_of, launch
     print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
     res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline, router=args.router or "")
+    if res.interrupted:  # SIGINT 130, SIGTERM 143: the launcher said so and stopped cleanly
+        print(f"log: {res.log}", file=sys.stderr)
+        return res.interrupted
     if not res.ok:
         print(f"ditch: run {'stopped' if res.unstable else 'failed'}: {res.message}", file=sys.stderr)
         print(f"log (readable up to the failure): {res.log}", file=sys.stderr)

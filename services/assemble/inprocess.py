@@ -39,7 +39,7 @@ def summary(run: Run) -> str:
 
 
 def timed_run(scene: Scene, on_output=None, output_dt=None, quiet=False, label=None,
-              stream=sys.stderr, before_stepping=None, on_step=None):
+              stream=None, before_stepping=None, on_step=None):
     """Build and run a scene to its end; returns (run, first_step_s). The first step (compiling,
     or loading the numba cache) is timed apart from the stepping; before_stepping(run) is
     called between them; on_step(run) after every step (the step-0 state included, so a probe
@@ -64,7 +64,7 @@ def timed_run(scene: Scene, on_output=None, output_dt=None, quiet=False, label=N
     return run, first_step_s
 
 
-def run_scene(scene: Scene, stream=sys.stderr) -> Run:
+def run_scene(scene: Scene, stream=None) -> Run:
     """Build and run a scene to its end time with a progress line and the conservation
     monitors at start and end; returns the finished run."""
     inside = []

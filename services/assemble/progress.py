@@ -24,8 +24,9 @@ class _Lines:
 class Progress:
     """Call with anything that has `.t` (sim time [s]) and `.step`; `done()` closes the line."""
 
-    def __init__(self, t_end: float, stream=sys.stderr, label: str = ""):
+    def __init__(self, t_end: float, stream=None, label: str = ""):
         self.t_end = t_end
+        stream = sys.stderr if stream is None else stream  # at call time: tests swap stderr
         tty = hasattr(stream, "isatty") and stream.isatty()
         self.bar = tqdm(total=t_end, file=stream if tty else _Lines(stream),
                         desc=label.strip() or None, mininterval=0.2 if tty else 10.0,

@@ -48,6 +48,7 @@ class RunResult:
     wall_s: float = 0.0
     progress: dict = field(default_factory=dict)
     final_state: object = None
+    interrupted: int = 0      # 130 (SIGINT) or 143 (SIGTERM) when a signal stopped the run
 
 
 def components_of(scene: Scene) -> list:
@@ -130,9 +131,13 @@ class Stack:
         # a small machine that spin starves the body process the SPH is waiting for
         env = dict(os.environ)
         env.setdefault("GOMP_SPINCOUNT", "20000")
+        # -P: the project's modules, never a same-named file in the user's directory; a session
+        # of its own: a Ctrl-C in the terminal reaches the launcher only, which stops the
+        # services in order (the recorder finishes the log) instead of each dying mid-write
         self.procs[comp] = (subprocess.Popen(
-            [sys.executable, "-m", "services.cosim.worker", comp, json.dumps(cfg)],
-            stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(), env=env), errf)
+            [sys.executable, "-P", "-m", "services.cosim.worker", comp, json.dumps(cfg)],
+            stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(), env=env,
+            start_new_session=True), errf)
 
     def start(self) -> None:
         for comp in self.comps:  # recorder first: it must hear everything
@@ -187,6 +192,47 @@ class Stack:
         for _, f in self.procs.values():
             if not f.closed:
                 f.close()
+
+
+class Interrupted(Exception):
+    """The launcher got SIGINT or SIGTERM; `code` is the exit status to report (128 + signal)."""
+
+    def __init__(self, signum: int):
+        self.signum, self.code = signum, 128 + signum
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+
+
+def _raise_interrupted(signum, frame):
+    raise Interrupted(signum)
+
+
+def check_log(stack: "Stack", log: Path, last_step: int) -> str:
+    """'' when the recorder exited 0 and the log is complete and holds the run's last step;
+    else why not (the recorder's own words, e.g. a full disk)."""
+    from ..logs.read import LogError, last_step as logged_step, scan
+    p = stack.procs.get("recorder", (None, None))[0]
+    code = p.returncode if p is not None else None
+    tail = stack.tail("recorder")
+    import shutil
+    try:
+        free = shutil.disk_usage(log.parent).free
+    except OSError:
+        free = None
+    if free is not None and free < 1 << 16:  # the usual cause, and the recorder.log is cut too
+        tail = f"the disk holding {log.parent} is full ({free} bytes free)" + (f"; {tail}" if tail else "")
+    if code not in (0, None):
+        return f"the recorder exited with code {code}: {tail}"
+    try:
+        sc = scan(log, topics=["/body/state", "/sph/progress"])
+    except (LogError, OSError) as e:
+        return f"the log cannot be read: {e}"
+    if not sc.complete:
+        return f"the log is torn ({sc.lost}): {tail}"
+    step, _ = logged_step([r for r in sc.records if r.topic.endswith(("/body/state", "/sph/progress"))])
+    if last_step >= 0 and (step is None or step < last_step):
+        return (f"the log ends at step {step} but the run reached step {last_step}: "
+                f"{tail or 'messages were lost'}")
+    return ""
 
 
 class RunFailed(Exception):
@@ -280,7 +326,7 @@ def router_config(router: str):
 
 
 def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: float = 10.0,
-           first_step_timeout_s: float = 300.0, router: str = "", stream=sys.stderr,
+           first_step_timeout_s: float = 300.0, router: str = "", stream=None,
            quiet: bool = False) -> RunResult:
     """Run a scene as co-simulation processes; returns when the run has ended either way."""
     overrides = overrides or {}
@@ -290,6 +336,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     run_dir = Path(out_dir) / f"{scene.name}-{run_id}"
     run_dir.mkdir(parents=True, exist_ok=True)
     log = run_dir / "run.mcap"
+    stream = sys.stderr if stream is None else stream  # at call time: tests swap stderr
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=stream, flush=True))
     say(f"run {run_id}: scene {scene.name}; processes: {', '.join(comps)}; log {log}")
 
@@ -305,6 +352,10 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
                   control)
     t_start = time.monotonic()
     result = RunResult(ok=False, run_id=run_id, log=log, components=comps)
+    handlers, bar = {}, None
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):  # a clean stop: the log keeps its footer
+            handlers[sig] = signal.signal(sig, _raise_interrupted)
     try:
         stack.start()
         wait_for_services(stack, mon)
@@ -322,6 +373,10 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
             prog = mon.progress
             result.final_state = mon.final_state
             result.last_step = max(mon.last.values())
+        bad_log = check_log(stack, log, result.last_step)
+        if bad_log:  # a full disk or a write error is a failure, never a success
+            result.failed, result.message = "recorder", f"the run finished but {bad_log}"
+            return result
         result.ok = True
         result.message = prog.message if prog else ""
         result.progress = {"steps": prog.step, "sim_time": prog.sim_time, "wall_s": prog.wall_s,
@@ -334,7 +389,24 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         say(f"\nditch: run aborted: {e}")
         stack.stop_all("abort", str(e))
         return result
+    except Interrupted as e:
+        # a second signal while stopping is ignored: the recorder must get to its footer
+        for sig in handlers:
+            signal.signal(sig, signal.SIG_IGN)
+        with mon.lock:
+            result.last_step = max(mon.last.values())
+        result.failed, result.interrupted = "launcher", e.code
+        if bar is not None:
+            bar.done()
+        stack.stop_all("stop", str(e))
+        bad_log = check_log(stack, log, -1)
+        result.message = (f"{e} at step {result.last_step}; the services were stopped and "
+                          + (f"the log is complete up to there" if not bad_log else bad_log))
+        say(f"\nditch: {result.message}")
+        return result
     finally:
+        for sig, h in handlers.items():
+            signal.signal(sig, h)
         result.wall_s = time.monotonic() - t_start
         stack.kill_leftovers()
         for sub in mon.subs:

@@ -22,11 +22,12 @@ def _new_key(topic: str, run_id: str) -> str:
 
 
 def republish(path, rate=1.0, start=0.0, loop=False, topics=None, connect="", run_id=None,
-              stream=sys.stderr, max_loops=None) -> dict:
+              stream=None, max_loops=None) -> dict:
     """Publish the log's messages on ditch/<run_id>/... paced by their log_time / rate (rate <= 0:
     as fast as possible), from `start` seconds into the log. connect: a Zenoh endpoint (router or
     peer) to publish to; without it the replay listens on a free loopback port and says which.
     Returns {"run_id", "published", "loops"}."""
+    stream = sys.stderr if stream is None else stream
     recs, _ = records(path, topics)
     if not recs:
         raise LogError(f"{path}: no messages" + (f" on topics matching {topics}" if topics else ""))
