@@ -1,6 +1,5 @@
 """Drive a run in this process (no Zenoh, no log): progress, conservation monitors and the
 summary that `ditch run --in-process` prints (the SPH service prints the same summary)."""
-import sys
 import time
 
 import numpy as np

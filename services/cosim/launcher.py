@@ -401,7 +401,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         stack.stop_all("stop", str(e))
         bad_log = check_log(stack, log, -1)
         result.message = (f"{e} at step {result.last_step}; the services were stopped and "
-                          + (f"the log is complete up to there" if not bad_log else bad_log))
+                          + ("the log is complete up to there" if not bad_log else bad_log))
         say(f"\nditch: {result.message}")
         return result
     finally:
