@@ -32,7 +32,7 @@ def test_a_torn_log_gives_every_message_before_the_cut(log, tmp_path, keep):
     recs, complete = records(cut)
     assert not complete
     assert 0 < len(recs) <= len(whole)
-    if keep < 0.99:  # (a cut in the summary at the end loses no message)
+    if keep <= 0.6:  # (a cut in the summary and index at the end may lose no message)
         assert len(recs) < len(whole)
     # what was read is the head of the complete log, message for message
     assert [(r.topic, r.data) for r in recs] == [(r.topic, r.data) for r in whole[:len(recs)]]

@@ -209,7 +209,7 @@ def _raise_interrupted(signum, frame):
 def check_log(stack: "Stack", log: Path, last_step: int) -> str:
     """'' when the recorder exited 0 and the log is complete and holds the run's last step;
     else why not (the recorder's own words, e.g. a full disk)."""
-    from ..logs.read import LogError, last_step as logged_step, scan
+    from .logfile import _Scan
     p = stack.procs.get("recorder", (None, None))[0]
     code = p.returncode if p is not None else None
     tail = stack.tail("recorder")
@@ -223,12 +223,13 @@ def check_log(stack: "Stack", log: Path, last_step: int) -> str:
     if code not in (0, None):
         return f"the recorder exited with code {code}: {tail}"
     try:
-        sc = scan(log, topics=["/body/state", "/sph/progress"])
-    except (LogError, OSError) as e:
+        sc = _Scan(log, topics=["/body/state", "/sph/progress"])
+    except OSError as e:
         return f"the log cannot be read: {e}"
     if not sc.complete:
         return f"the log is torn ({sc.lost}): {tail}"
-    step, _ = logged_step([r for r in sc.records if r.topic.endswith(("/body/state", "/sph/progress"))])
+    steps = [r.msg.step for r in sc.records if r.msg is not None]
+    step = max(steps) if steps else None
     if last_step >= 0 and (step is None or step < last_step):
         return (f"the log ends at step {step} but the run reached step {last_step}: "
                 f"{tail or 'messages were lost'}")
