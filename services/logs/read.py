@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cosim.logfile import Record, _Scan  # noqa: F401  (Record: what the readers return)
+from ..cosim.logfile import _Scan
 
 
 class LogError(ValueError):
