@@ -2,7 +2,9 @@
 function and turns its errors into one clear line and a non-zero exit code."""
 import argparse
 import json
+import math
 import sys
+from pathlib import Path
 
 from sph_engine.solver import StabilityError
 
@@ -43,10 +45,15 @@ def parse_assignments(items, flag: str, dotted: bool = False) -> dict:
 
 def _cmd_run(args) -> int:
     overrides = parse_assignments(args.set, "--set", dotted=True)
-    if args.dp:
+    if args.dp is not None:  # 0 is refused by the scene check (sph.dp must be positive)
         overrides["sph.dp"] = args.dp
-    if args.end:
+    if args.end is not None:
         overrides["time.end"] = args.end
+    if not (math.isfinite(args.deadline) and args.deadline > 0):
+        raise SceneError(f"run: --deadline must be a positive number of seconds, got {args.deadline}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise SceneError(f"run: --out {args.out}: exists and is not a folder")
     name = args.scene or DEFAULT_SCENE
     scene = load_scene(name, overrides)
     print(f"scene {scene.name}: {scene.dim}D, dp = {scene.sph.dp:g} m, "

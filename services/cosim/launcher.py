@@ -335,7 +335,14 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     comps = components_of(scene)
     run_id = "r" + secrets.token_hex(4)
     run_dir = Path(out_dir) / f"{scene.name}-{run_id}"
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / ".write-test").write_bytes(b"")
+        (run_dir / ".write-test").unlink()
+    except OSError as e:
+        from ..scene import SceneError
+        raise SceneError(f"run: --out {out_dir}: cannot write the run folder there: "
+                         f"{e.strerror or e}") from None
     log = run_dir / "run.mcap"
     stream = sys.stderr if stream is None else stream  # at call time: tests swap stderr
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=stream, flush=True))

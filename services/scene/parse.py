@@ -119,6 +119,10 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
             if lo[d] < -1e-12 or hi[d] > size[d] + 1e-12:
                 raise _err(src, f"{path}", f"fluid outside the tank along axis {d}: "
                            f"[{lo[d]}, {hi[d]}] not within [0, {size[d]}]")
+        for j, other in enumerate(fluid):  # overlapping blocks would double the water there
+            if all(lo[d] < other.max[d] - 1e-12 and other.min[d] < hi[d] - 1e-12 for d in range(dim)):
+                raise _err(src, path, f"overlaps fluid[{j}] (the water would be counted twice "
+                           f"where they meet); make the blocks touch, not overlap")
         fluid.append(FluidBlock(lo, hi))
 
     bnd = data.get("boundary", {})
@@ -161,7 +165,16 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
     domain_top = _scalar(src, "domain_top", data.get("domain_top", 2.0 * size[-1]), float)
     if domain_top < size[-1]:
         raise _err(src, "domain_top", f"must be at least the tank height {size[-1]}")
-    scene = Scene(name=_scalar(src, "name", data.get("name", Path(src).stem), str),
+    for i, b in enumerate(bodies):
+        _, hi = b.shape.bounds_at(pitch_rotation(b.pitch, dim))
+        if b.center[-1] + hi[-1] > domain_top:
+            raise _err(src, f"body[{i}].center", f"the body reaches z = {b.center[-1] + hi[-1]:.4g}"
+                       f", above the domain top {domain_top:g} (raise domain_top or lower it)")
+    name = _scalar(src, "name", data.get("name", Path(src).stem), str)
+    if not name or name in (".", "..") or any(c in name for c in "/\\\0") or name.startswith("-"):
+        raise _err(src, "name", f"{name!r}: a scene name names the run folder: no path "
+                   "separators, not '.' or '..', not starting with '-'")
+    scene = Scene(name=name,
                   description=_scalar(src, "description", data.get("description", ""), str),
                   tank_size=size, fluid=tuple(fluid), boundary=boundary, sph=opts,
                   time=time_cfg, domain_top=domain_top, source=src, bodies=bodies, rotor=rotor)
@@ -578,11 +591,16 @@ def load_scene(name_or_path: str, overrides: Optional[dict] = None) -> Scene:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{path}: not valid TOML: {e}") from None
+    except (UnicodeDecodeError, OSError) as e:
+        raise SceneError(f"{path}: cannot be read as a TOML text file: {e}") from None
     for key, value in (overrides or {}).items():
         table, _, leaf = key.rpartition(".")
         target = data
         for part in filter(None, table.split(".")):
             target = target.setdefault(part, {})
+            if not isinstance(target, dict):
+                raise SceneError(f"{path}: --set {key}: {part!r} is not a table (set "
+                                 f"{key.rsplit('.', 1)[0]} as a whole, e.g. [..] for a list)")
         target[leaf] = value
     return parse_scene(data, str(path) if name_or_path not in builtin else name_or_path)
 

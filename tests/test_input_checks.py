@@ -1,0 +1,66 @@
+"""Input at the command line and in scene files that used to get through or end in a traceback
+(issue 15, item 6, the parts done): each is refused with exit 2 and a message naming it."""
+import pytest
+
+from services.cli import main
+from services.scene import SceneError, load_scene, parse_scene
+
+
+def _scene(**over):
+    data = {"tank": {"size": [1.0, 1.0]}, "fluid": [{"min": [0.0, 0.0], "max": [0.5, 0.5]}],
+            "sph": {"dp": 0.05}, "time": {"end": 0.01}}
+    data.update(over)
+    return data
+
+
+@pytest.mark.parametrize("args,text", [
+    (["run", "cube-drop-2d", "--dp", "0"], "sph.dp: must be positive"),
+    (["run", "cube-drop-2d", "--end", "0"], "time.end: must be positive"),
+    (["run", "cube-drop-2d", "--deadline", "0"], "--deadline must be a positive"),
+    (["run", "cube-drop-2d", "--deadline", "-5"], "--deadline must be a positive"),
+    (["run", "cube-drop-2d", "--deadline", "nan"], "--deadline must be a positive"),
+    (["run", "cube-drop-2d", "--set", "tank.size.x=3"], "'size' is not a table"),
+])
+def test_bad_command_lines_are_refused_naming_the_argument(args, text, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert text in err and "Traceback" not in err
+
+
+def test_out_that_is_a_file_or_unwritable_is_refused(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert main(["run", "cube-drop-2d", "--end", "0.01", "--out", str(f)]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert main(["run", "cube-drop-2d", "--end", "0.01", "--out", "/proc/ditch-out"]) == 2
+    assert "cannot write the run folder" in capsys.readouterr().err
+
+
+def test_a_binary_scene_file_is_refused(tmp_path):
+    f = tmp_path / "scene.toml"
+    f.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00")
+    with pytest.raises(SceneError, match="cannot be read as a TOML text file"):
+        load_scene(str(f))
+
+
+@pytest.mark.parametrize("name", ["../../escaped", "/abs/path", "a/b", "..", "-rf"])
+def test_a_scene_name_cannot_leave_the_output_folder(name):
+    with pytest.raises(SceneError, match="name: .*names the run folder"):
+        parse_scene(_scene(name=name))
+
+
+def test_overlapping_fluid_blocks_are_refused_and_touching_ones_accepted():
+    with pytest.raises(SceneError, match=r"fluid\[1\]: overlaps fluid\[0\]"):
+        parse_scene(_scene(fluid=[{"min": [0.0, 0.0], "max": [0.5, 0.5]},
+                                  {"min": [0.25, 0.0], "max": [0.75, 0.5]}]))
+    with pytest.raises(SceneError, match=r"fluid\[1\]: overlaps fluid\[0\]"):
+        parse_scene(_scene(fluid=[{"min": [0.0, 0.0], "max": [0.5, 0.5]}] * 2))
+    ok = parse_scene(_scene(fluid=[{"min": [0.0, 0.0], "max": [0.5, 0.5]},
+                                   {"min": [0.5, 0.0], "max": [1.0, 0.25]}]))
+    assert len(ok.fluid) == 2
+
+
+def test_a_body_above_the_domain_top_is_bad_input_not_an_unstable_run():
+    with pytest.raises(SceneError, match=r"body\[0\]\.center: .*above the domain top"):
+        parse_scene(_scene(body=[{"shape": "box", "size": [0.1, 0.1], "center": [0.5, 1.98],
+                                  "density": 500.0}]))
