@@ -45,14 +45,28 @@ def check_params(model: str, params: dict, known: set) -> None:
                          f"(known: {', '.join(sorted(known))})")
 
 
-def positive(model: str, params: dict, name: str, default=None) -> float:
+def number(model: str, params: dict, name: str, default=None) -> float:
+    """A finite real number (not a bool, not a string that looks like one)."""
     v = params.get(name, default)
     if v is None:
         raise ValueError(f"rotor {model}: parameter {name} is required")
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"rotor {model}: parameter {name} must be a number, got {v!r}") from None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"rotor {model}: parameter {name} must be a number, got {v!r}")
+    if not np.isfinite(v):
+        raise ValueError(f"rotor {model}: parameter {name} must be finite, got {v!r}")
+    return float(v)
+
+
+def positive(model: str, params: dict, name: str, default=None) -> float:
+    v = number(model, params, name, default)
     if not v > 0:
         raise ValueError(f"rotor {model}: parameter {name} must be positive, got {v}")
+    return v
+
+
+def flag(model: str, params: dict, name: str, default: bool = False) -> bool:
+    """true or false (TOML booleans only: the string "false" is not false)."""
+    v = params.get(name, default)
+    if not isinstance(v, bool):
+        raise ValueError(f"rotor {model}: parameter {name} must be true or false, got {v!r}")
     return v

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .interface import check_params, positive
+from .interface import check_params, flag, number, positive
 
 CFR_29_563_CAP = 2.0 / 3.0  # rotor lift through the CG at most 2/3 of the weight (14 CFR 29.563)
 
@@ -23,10 +23,10 @@ class ConstantFraction:
 
     def initialise(self, params: dict) -> None:
         check_params(self.name, params, self.params)
-        self.fraction = float(params.get("fraction", CFR_29_563_CAP))
+        self.fraction = number(self.name, params, "fraction", CFR_29_563_CAP)
         if self.fraction < 0:
             raise ValueError(f"rotor {self.name}: parameter fraction must be >= 0, got {self.fraction}")
-        if self.fraction > CFR_29_563_CAP + 1e-12 and not params.get("allow_above_cap", False):
+        if self.fraction > CFR_29_563_CAP + 1e-12 and not flag(self.name, params, "allow_above_cap"):
             raise ValueError(f"rotor {self.name}: fraction {self.fraction} exceeds the 2/3 of "
                              f"14 CFR 29.563; set allow_above_cap = true to override")
 
@@ -57,7 +57,7 @@ class MomentumGroundEffect:
         self.radius = positive(self.name, params, "radius")
         self.base = ConstantFraction()
         self.base.initialise({k: params[k] for k in ("fraction", "allow_above_cap") if k in params})
-        self.z_min = float(params.get("z_min_over_R", 0.5))
+        self.z_min = number(self.name, params, "z_min_over_R", 0.5)
         if not self.z_min > 0.25:
             raise ValueError(f"rotor {self.name}: z_min_over_R must be above 0.25 (the "
                              f"singularity), got {self.z_min}")
@@ -103,7 +103,7 @@ class SpoolDown:
         self.torque = params.get("torque", "quadratic")
         if self.torque not in ("quadratic", "constant"):
             raise ValueError(f"rotor {self.name}: torque must be quadratic or constant, got {self.torque!r}")
-        self.t_start = float(params.get("t_start", 0.0))
+        self.t_start = number(self.name, params, "t_start", 0.0)
         self.base = base_cls()
         self.base.initialise({k: v for k, v in params.items() if k in base_cls.params})
 

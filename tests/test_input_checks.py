@@ -64,3 +64,18 @@ def test_a_body_above_the_domain_top_is_bad_input_not_an_unstable_run():
     with pytest.raises(SceneError, match=r"body\[0\]\.center: .*above the domain top"):
         parse_scene(_scene(body=[{"shape": "box", "size": [0.1, 0.1], "center": [0.5, 1.98],
                                   "density": 500.0}]))
+
+
+@pytest.mark.parametrize("params,text", [
+    ({"fraction": float("nan")}, "fraction must be finite"),
+    ({"fraction": "0.5"}, "fraction must be a number"),
+    ({"fraction": True}, "fraction must be a number"),
+    ({"fraction": 0.9, "allow_above_cap": "false"}, "allow_above_cap must be true or false"),
+])
+def test_rotor_parameters_are_type_checked(params, text):
+    from rotor import RotorModelError, make_model
+    with pytest.raises(RotorModelError, match=text):
+        make_model("constant-fraction", params)
+    with pytest.raises(SceneError, match=text):
+        parse_scene(_scene(body=[{"shape": "box", "size": [0.1, 0.1], "center": [0.5, 0.8],
+                                  "density": 500.0}], rotor={"model": "constant-fraction", **params}))
