@@ -6,6 +6,7 @@ import math
 import sys
 from pathlib import Path
 
+from rotor import RotorModelError
 from sph_engine.solver import StabilityError
 
 from .scene import SceneError, builtin_scenes, describe, load_scene, scene_to_dict, to_toml
@@ -284,6 +285,9 @@ def main(argv=None) -> int:
     except StabilityError as e:
         print(f"ditch: run stopped: {e}", file=sys.stderr)
         return 3
+    except RotorModelError as e:  # a rotor plugin that failed mid-run (in-process)
+        print(f"ditch: run failed: {e}", file=sys.stderr)
+        return 4
     except KeyboardInterrupt:
         print("ditch: interrupted", file=sys.stderr)
         return 130

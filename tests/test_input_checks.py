@@ -79,3 +79,74 @@ def test_rotor_parameters_are_type_checked(params, text):
     with pytest.raises(SceneError, match=text):
         parse_scene(_scene(body=[{"shape": "box", "size": [0.1, 0.1], "center": [0.5, 0.8],
                                   "density": 500.0}], rotor={"model": "constant-fraction", **params}))
+
+
+PLUGIN = '''
+import math
+
+class _Base:
+    def initialise(self, params):
+        pass
+
+class Raises(_Base):
+    def step(self, t, dt, state, env):
+        raise ValueError("boom from the plugin")
+
+class WrongShape(_Base):
+    def step(self, t, dt, state, env):
+        return (1.0, 2.0)
+
+class NotFinite(_Base):
+    def step(self, t, dt, state, env):
+        return [0.0, 0.0, math.nan], [0.0, 0.0, 0.0]
+'''
+
+
+def _rotor_scene(tmp_path, model):
+    (tmp_path / "badplug.py").write_text(PLUGIN)
+    f = tmp_path / "scene.toml"
+    f.write_text(f"""
+[tank]
+size = [1.0, 1.0]
+[[fluid]]
+min = [0.0, 0.0]
+max = [1.0, 0.5]
+[[body]]
+shape = "box"
+size = [0.2, 0.1]
+center = [0.5, 0.7]
+density = 500.0
+[rotor]
+model = "badplug:{model}"
+[sph]
+dp = 0.05
+[time]
+end = 0.02
+output_every = 0.01
+""")
+    return str(f)
+
+
+@pytest.mark.parametrize("model,text", [
+    ("Raises", "failed at t = 0 s: ValueError: boom from the plugin"),
+    ("WrongShape", "returned (1.0, 2.0); expected (force, moment)"),
+    ("NotFinite", "non-finite wrench"),
+])
+def test_a_failing_rotor_plugin_is_named_with_its_own_message(tmp_path, monkeypatch, capsys,
+                                                              model, text):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["run", _rotor_scene(tmp_path, model), "--in-process"]) == 4
+    err = capsys.readouterr().err
+    assert f"rotor model 'badplug:{model}'" in err and text in err and "Traceback" not in err
+
+
+def test_a_failing_rotor_plugin_over_the_stack_is_reported_with_its_message(tmp_path):
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, PYTHONPATH=str(tmp_path) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-m", "services.cli", "run", _rotor_scene(tmp_path, "Raises"),
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                       timeout=300, env=env)
+    assert r.returncode == 4, r.stderr
+    assert "'rotor'" in r.stderr and "boom from the plugin" in r.stderr

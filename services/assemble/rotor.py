@@ -18,12 +18,34 @@ def rotor_of(scene, body):
     water = scene.sph.still_water_level
     vertical = 2  # rigid-body (3D) frame: z up
 
+    name = scene.rotor.model
+
     def wrench(t, state, water_level=None):
         x, q, _, _ = state_arrays(state)
         hub_z = x[vertical] + (quat.to_matrix(q) @ hub)[vertical]
         level = water if water_level is None else water_level
-        return model.step(t, 0.0, state, Environment(hub_height=hub_z - level, weight=weight))
+        return checked_step(model, name, t, state, Environment(hub_height=hub_z - level, weight=weight))
     return wrench
+
+
+def checked_step(model, name: str, t: float, state, env):
+    """model.step, with a plugin's exception or a result that is not two finite 3-vectors
+    reported as a RotorModelError naming the model and the time (never blamed on the fluid)."""
+    from rotor import RotorModelError
+    try:
+        out = model.step(t, 0.0, state, env)
+    except Exception as e:
+        raise RotorModelError(f"rotor model {name!r} failed at t = {t:.6g} s: "
+                              f"{type(e).__name__}: {e}") from None
+    try:
+        force, moment = (np.asarray(v, float).reshape(3) for v in out)
+    except (TypeError, ValueError):
+        raise RotorModelError(f"rotor model {name!r} at t = {t:.6g} s returned {out!r}; expected "
+                              f"(force, moment), two 3-vectors [N, N m]") from None
+    if not (np.all(np.isfinite(force)) and np.all(np.isfinite(moment))):
+        raise RotorModelError(f"rotor model {name!r} at t = {t:.6g} s returned a non-finite "
+                              f"wrench: force {force.tolist()}, moment {moment.tolist()}")
+    return force, moment
 
 
 def rotor_probe(scene):

@@ -281,8 +281,10 @@ def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_
             kind, what = None, None
         if kind == "gone" and what in comps:
             p = stack.procs[what][0]
-            time.sleep(0.05)
-            code = p.poll()
+            try:  # a service that failed says why in its log as it exits: wait for that
+                code = p.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                code = None
             raise RunFailed(what, f"service '{what}' vanished at step {max(mon.last.values())}"
                             + (f" (exit code {code}): {stack.tail(what)}" if code is not None
                                else " (liveliness lost)"))
