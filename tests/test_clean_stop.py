@@ -81,3 +81,14 @@ def test_a_full_disk_is_a_failure_with_its_cause(tmp_path):
         assert "full" in r.stderr and "Traceback" not in r.stderr
     finally:
         subprocess.run(["umount", str(tiny)], capture_output=True)
+
+
+def test_a_hung_service_with_the_default_deadline_is_called_hung_not_vanished(tmp_path):
+    """With the default 10 s deadline the hung service's Zenoh session (10 s lease) may lapse
+    first: that is reported as a hang, naming the service, not as a crash."""
+    from test_cosim import _run_and_hurt
+    res, elapsed, pids = _run_and_hurt(tmp_path, "body", signal.SIGSTOP, deadline_s=10.0)
+    assert not res.ok and res.failed == "body", res.message
+    assert "vanished" not in res.message
+    assert "deadline" in res.message or "stopped responding" in res.message, res.message
+    assert elapsed < 10.0 + 8.0

@@ -86,7 +86,10 @@ class Monitor:
 
     def _step(self, name, cls):
         def cb(sample):
-            msg = schemas.decode(cls, bytes(sample.payload.to_bytes()))
+            try:
+                msg = schemas.decode(cls, bytes(sample.payload.to_bytes()))
+            except schemas.DecodeError:  # garbage on a run key: not a step, and no traceback
+                return
             with self.lock:
                 self.last[name] = msg.step
                 self.activity = time.monotonic()
@@ -95,7 +98,10 @@ class Monitor:
         return cb
 
     def _progress(self, sample):
-        msg = schemas.decode(schemas.Progress, bytes(sample.payload.to_bytes()))
+        try:
+            msg = schemas.decode(schemas.Progress, bytes(sample.payload.to_bytes()))
+        except schemas.DecodeError:
+            return
         with self.lock:
             self.progress = msg
             self.activity = time.monotonic()
@@ -285,9 +291,12 @@ def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_
                 code = p.wait(timeout=2.0)
             except subprocess.TimeoutExpired:
                 code = None
+            if code is None:  # its session lapsed but the process runs: hung, not crashed
+                raise RunFailed(what, f"service '{what}' stopped responding at step "
+                                      f"{max(mon.last.values())}: its Zenoh session lapsed while "
+                                      f"the process still runs (hung?): {stack.tail(what)}")
             raise RunFailed(what, f"service '{what}' vanished at step {max(mon.last.values())}"
-                            + (f" (exit code {code}): {stack.tail(what)}" if code is not None
-                               else " (liveliness lost)"))
+                            f" (exit code {code}): {stack.tail(what)}")
         if kind == "done":
             if what.startswith(("error", "unstable")):
                 raise RunFailed("sph", f"service 'sph' stopped: {what}",
