@@ -29,8 +29,27 @@ class MeshReport:
     repaired: str = ""
 
 
-def load_mesh(path, units: str = "m", name: str = ""):
-    """A closed, consistently oriented trimesh in metres; repairs what trimesh can, and says so."""
+def open_holes(mesh):
+    """(count, planar) of the mesh's holes: loops of edges used by one face only; planar when
+    every loop's points lie on a plane (to 1e-6 of its size), so filling it is exact."""
+    import trimesh
+    edges = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
+    if len(edges) == 0:
+        return 0, True
+    loops = trimesh.graph.connected_components(edges, min_len=1)
+    planar = True
+    for loop in loops:
+        pts = mesh.vertices[loop]
+        sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+        planar &= bool(len(sv) < 3 or sv[-1] <= 1e-6 * max(sv[0], 1e-300))
+    return len(loops), planar
+
+
+def load_mesh(path, units: str = "m", name: str = "", repair: bool = False):
+    """A closed, consistently oriented trimesh in metres; repairs what trimesh can, and says so.
+    Fixing the winding or turning an inside-out mesh changes no geometry and is always done;
+    holes are filled when their edges are planar (the fill is then exact) and otherwise only
+    with repair = True (trimesh's fill then decides part of the body's shape and volume)."""
     import trimesh
     name = name or str(path)
     if units not in UNITS:
@@ -49,12 +68,21 @@ def load_mesh(path, units: str = "m", name: str = ""):
         trimesh.repair.fix_winding(mesh)
         repaired.append("fixed inconsistent face winding")
     if not mesh.is_watertight:
+        holes, planar = open_holes(mesh)
+        if not planar and not repair:
+            raise MeshError(f"{name}: the mesh is not closed: {holes} hole(s), not all flat, so "
+                            f"filling them would change the body by an amount nobody chose; close "
+                            f"the mesh, or set repair = true on the body to accept trimesh's fill")
+        area = float(mesh.area)
         trimesh.repair.fill_holes(mesh)
         if not mesh.is_watertight:
             raise MeshError(f"{name}: the mesh is not closed (watertight) and could not be repaired; "
                             f"{len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))} "
                             f"open edges")
-        repaired.append("filled holes")
+        added = float(mesh.area) - area
+        repaired.append(f"filled {holes} {'flat ' if planar else ''}hole(s) "
+                        f"({added:.4g} m^2 of surface added in file units, "
+                        f"{100 * added / max(float(mesh.area), 1e-300):.2g} % of it)")
     if mesh.volume < 0:
         mesh.invert()
         repaired.append("flipped inward-facing normals")

@@ -35,7 +35,7 @@ import numpy as np
 REQUIRED = object()
 # kinds of scene values a shape may declare (services/scene/parse.py checks them, naming the
 # key): "vector" (dim numbers), "vector3", "positive", "number", "points" (a list of 2D points),
-# "string", "file", "units"
+# "flag" (true or false), "string", "file", "units"
 
 
 class ShapeError(ValueError):
@@ -317,15 +317,16 @@ class Mesh(Shape):
     dims = (3,)
     analytic = False
     keys = {"file": ("file", REQUIRED, "mesh file"), "units": ("units", "m", "units of the file"),
-            "cg": ("vector3", (), "CG in mesh coordinates [m]")}
+            "cg": ("vector3", (), "CG in mesh coordinates [m]"),
+            "repair": ("flag", False, "let trimesh fill holes that are not flat")}
 
-    def __init__(self, dim, file, units="m", cg=()):
+    def __init__(self, dim, file, units="m", cg=(), repair=False):
         from .mesh_particles import MeshError, load_mesh
         try:
-            mesh, self.repaired = load_mesh(file, units)
+            mesh, self.repaired = load_mesh(file, units, repair=repair)
         except MeshError as e:
             raise ShapeError("file", str(e)) from None
-        super().__init__(dim, file=str(file), units=units, cg=tuple(cg))
+        super().__init__(dim, file=str(file), units=units, cg=tuple(cg), repair=bool(repair))
         self._origin = np.asarray(cg, float) if cg else np.asarray(mesh.center_mass, float)
         mesh.apply_translation(-self._origin)
         self.mesh = mesh  # body axes: CG at the origin

@@ -37,8 +37,17 @@ def test_bad_meshes_are_named(tmp_path):
     open_box = trimesh.Trimesh(box.vertices, box.faces[:-1])
     f = tmp_path / "open.stl"
     open_box.export(f)
-    mesh, repaired = load_mesh(f)  # one missing triangle: trimesh fills the hole, and we say so
-    assert mesh.is_watertight and "filled holes" in repaired
+    mesh, repaired = load_mesh(f)  # one missing triangle: a flat hole, filled exactly, and said
+    assert mesh.is_watertight and "filled 1 flat hole(s)" in repaired
+    assert mesh.volume == pytest.approx(1.0)
+    # a corner cut away: the hole is not flat, its fill would make up part of the body
+    corner = trimesh.Trimesh(box.vertices, box.faces[~np.any(box.faces == 0, axis=1)], process=False)
+    c = tmp_path / "corner.stl"
+    corner.export(c)
+    with pytest.raises(MeshError, match="not all flat.*repair = true"):
+        load_mesh(c)
+    mesh, repaired = load_mesh(c, repair=True)
+    assert mesh.is_watertight and "filled 1 hole(s)" in repaired and mesh.volume < 1.0
     inverted = box.copy()
     inverted.invert()
     g = tmp_path / "inside_out.stl"

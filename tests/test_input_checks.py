@@ -150,3 +150,25 @@ def test_a_failing_rotor_plugin_over_the_stack_is_reported_with_its_message(tmp_
                        timeout=300, env=env)
     assert r.returncode == 4, r.stderr
     assert "'rotor'" in r.stderr and "boom from the plugin" in r.stderr
+
+
+def test_a_mesh_repair_is_said_and_a_guessing_one_needs_repair_true(tmp_path, capsys):
+    import numpy as np
+    import trimesh
+    box = trimesh.creation.box(extents=(0.3, 0.2, 0.2))
+    corner = trimesh.Trimesh(box.vertices, box.faces[~np.any(box.faces == 0, axis=1)], process=False)
+    corner.export(tmp_path / "corner.stl")
+    flat = trimesh.Trimesh(box.vertices, box.faces[:-1], process=False)
+    flat.export(tmp_path / "flat.stl")
+    data = {"tank": {"size": [1.0, 1.0, 1.0]}, "fluid": [{"min": [0, 0, 0], "max": [1, 1, 0.4]}],
+            "sph": {"dp": 0.05}, "time": {"end": 0.01}}
+    body = {"shape": "stl", "center": [0.5, 0.5, 0.7], "density": 500.0}
+    with pytest.raises(SceneError, match=r"body\[0\]\.file: .*not all flat.*repair = true"):
+        parse_scene({**data, "body": [{**body, "file": str(tmp_path / "corner.stl")}]})
+    s = parse_scene({**data, "body": [{**body, "file": str(tmp_path / "corner.stl"), "repair": True}]})
+    assert s.bodies[0].shape.values["repair"] is True
+    assert "note:" in capsys.readouterr().err
+    parse_scene({**data, "body": [{**body, "file": str(tmp_path / "flat.stl")}]})
+    assert "filled 1 flat hole(s)" in capsys.readouterr().err
+    with pytest.raises(SceneError, match=r"body\[0\]\.repair: expected true or false"):
+        parse_scene({**data, "body": [{**body, "file": str(tmp_path / "corner.stl"), "repair": "yes"}]})

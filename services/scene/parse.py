@@ -325,6 +325,10 @@ def _shape_value(src, path, kind, value, dim):
         return v
     if kind == "number":
         return _scalar(src, path, value, float)
+    if kind == "flag":
+        if not isinstance(value, bool):
+            raise _err(src, path, f"expected true or false, got {value!r}")
+        return value
     if kind == "points":
         if not isinstance(value, list) or not value:
             raise _err(src, path, f"expected a list of [x, z] points, got {value!r}")
@@ -353,9 +357,13 @@ def _parse_shape(src, path, b, dim):
     values = {k: _shape_value(src, f"{path}.{k}", spec[0], b[k], dim)
               for k, spec in cls.keys.items() if k in b}
     try:
-        return cls.from_keys(dim, values)
+        shape = cls.from_keys(dim, values)
     except ShapeError as e:
         raise _err(src, f"{path}.{e.key}", str(e)) from None
+    if getattr(shape, "repaired", ""):  # said once, where the scene is read
+        import sys
+        print(f"ditch: note: {src}: {path}.file: {shape.repaired}", file=sys.stderr)
+    return shape
 
 
 _BODY_KEYS = {f.name for f in dataclasses.fields(BodyConfig)}  # every shape takes these
