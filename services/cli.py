@@ -291,6 +291,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("ditch: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # a signal the launcher turned into a stop, escaping a window
+        from .cosim.launcher import Interrupted
+        if isinstance(e, Interrupted):
+            print(f"ditch: {e}", file=sys.stderr)
+            return e.code
+        raise
 
 
 if __name__ == "__main__":

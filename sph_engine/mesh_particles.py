@@ -31,17 +31,20 @@ class MeshReport:
 
 def open_holes(mesh):
     """(count, planar) of the mesh's holes: loops of edges used by one face only; planar when
-    every loop's points lie on a plane (to 1e-6 of its size), so filling it is exact."""
+    every loop's points lie on a plane (to 1e-6 of its size or of the mesh's extent from the
+    origin), so filling it is exact."""
     import trimesh
     edges = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
     if len(edges) == 0:
         return 0, True
     loops = trimesh.graph.connected_components(edges, min_len=1)
     planar = True
+    # STL stores float32: rounding grows with the distance from the origin, not the hole's size
+    reach = float(np.abs(mesh.vertices).max())
     for loop in loops:
         pts = mesh.vertices[loop]
         sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
-        planar &= bool(len(sv) < 3 or sv[-1] <= 1e-6 * max(sv[0], 1e-300))
+        planar &= bool(len(sv) < 3 or sv[-1] <= 1e-6 * max(sv[0], reach, 1e-300))
     return len(loops), planar
 
 

@@ -226,18 +226,18 @@ def check_log(stack: "Stack", log: Path, last_step: int) -> str:
         free = None
     if free is not None and free < 1 << 16:  # the usual cause, and the recorder.log is cut too
         tail = f"the disk holding {log.parent} is full ({free} bytes free)" + (f"; {tail}" if tail else "")
-    if code not in (0, None):
-        return f"the recorder exited with code {code}: {tail}"
+    # the log itself first: a recorder stopped after its footer has lost nothing
+    exited = f" (the recorder exited with code {code})" if code not in (0, None) else ""
     try:
         sc = _Scan(log, topics=["/body/state", "/sph/progress"])
     except OSError as e:
-        return f"the log cannot be read: {e}"
+        return f"the log cannot be read: {e}{exited}"
     if not sc.complete:
-        return f"the log is torn ({sc.lost}): {tail}"
+        return f"the log is torn ({sc.lost}){exited}: {tail}"
     steps = [r.msg.step for r in sc.records if r.msg is not None]
     step = max(steps) if steps else None
     if last_step >= 0 and (step is None or step < last_step):
-        return (f"the log ends at step {step} but the run reached step {last_step}: "
+        return (f"the log ends at step {step} but the run reached step {last_step}{exited}: "
                 f"{tail or 'messages were lost'}")
     return ""
 
@@ -402,6 +402,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
                            "particles": prog.particles} if prog else {}
         return result
     except RunFailed as e:
+        for sig in handlers:  # stopping takes seconds: a Ctrl-C now must not cut the footer
+            signal.signal(sig, signal.SIG_IGN)
         result.failed, result.message, result.unstable = e.component, str(e), e.unstable
         with mon.lock:
             result.last_step = max(mon.last.values())
@@ -424,8 +426,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         say(f"\nditch: {result.message}")
         return result
     finally:
-        for sig, h in handlers.items():
-            signal.signal(sig, h)
+        for sig in handlers:
+            signal.signal(sig, signal.SIG_IGN)
         result.wall_s = time.monotonic() - t_start
         stack.kill_leftovers()
         for sub in mon.subs:
@@ -434,3 +436,5 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
             except Exception:
                 pass
         session.close()
+        for sig, h in handlers.items():  # restored last: cleanup above runs whatever comes
+            signal.signal(sig, h)
