@@ -7,6 +7,7 @@ messages have no step field). The Zenoh callback only queues bytes; a writer thr
 """
 import json
 import queue
+import signal
 import sys
 import time
 
@@ -65,6 +66,9 @@ class McapLog:
 
 def main(config: dict) -> int:
     part = Participant(config)
+    # the launcher's SIGTERM (when the stop takes too long) ends the loop, so the footer is
+    # still written (the default action would kill the process before its `finally`)
+    signal.signal(signal.SIGTERM, lambda signum, frame: part.stopped.set())
     q = queue.Queue()
     sub = part.session.declare_subscriber(
         keys.run_keys(part.run_id),
