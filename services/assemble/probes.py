@@ -100,9 +100,28 @@ class ProbeLog:
     def __init__(self, sampler: ProbeSampler):
         self.sampler, self.samples = sampler, []
 
-    def __call__(self, run) -> None:
-        if self.sampler.due(run):
-            self.samples.append(self.sampler.sample(run))
+    def __call__(self, run) -> bool:
+        """Sample if due; True when it did."""
+        if not self.sampler.due(run):
+            return False
+        self.samples.append(self.sampler.sample(run))
+        return True
 
     def array(self, field: str) -> np.ndarray:
         return np.array([getattr(s, field) for s in self.samples])
+
+
+def probed_run(scene: Scene, quiet: bool = False, on_sample=None):
+    """assemble.inprocess.timed_run with the scene's probes logged in memory from the first
+    timed step; on_sample(run) after each sample. Returns (run, first_step_s, ProbeLog)."""
+    from .inprocess import timed_run
+    logs = []
+
+    def start(run):
+        logs.append(ProbeLog(ProbeSampler(scene, run)))
+
+    def on_step(run):
+        if logs and logs[0](run) and on_sample is not None:
+            on_sample(run)
+    run, first_step_s = timed_run(scene, quiet=quiet, before_stepping=start, on_step=on_step)
+    return run, first_step_s, logs[0]

@@ -19,8 +19,7 @@ import math
 
 import numpy as np
 
-from ..assemble.inprocess import timed_run
-from ..assemble.probes import ProbeLog, ProbeSampler
+from ..assemble.probes import probed_run
 from .common import case_scene, row
 from .registry import case
 
@@ -57,20 +56,12 @@ def wedge_run(dp, quiet=False, overrides=None):
     scene = case_scene(WEDGE_SCENE, dp, {**(overrides or {}),
                                          "probes.pressure": face_probes(cfg.shape, base.sph.dp),
                                          "probes.every": PROBE_EVERY})
-    sampler = []
-
-    def start(run):
-        sampler.append(ProbeLog(ProbeSampler(scene, run)))
-
-    def on_step(run):
-        if sampler:
-            sampler[0](run)
-    run, compile_s = timed_run(scene, quiet=quiet, before_stepping=start, on_step=on_step)
     name, form, data = scene.bodies[0].prescribed[0]
-    if (name, form) != ("velocity", "constant"):
+    if (name, form) != ("velocity", "constant"):  # checked before the run, not after it
         from ..scene import SceneError
         raise SceneError(f"{WEDGE_SCENE}: the case compares with constant-speed theory; the "
                          f"body's prescribed motion must be a constant velocity, not {name} ({form})")
+    run, compile_s, log = probed_run(scene, quiet=quiet)
     v = -float(data[-1])  # the entry speed
     water = max(b.max[-1] for b in scene.fluid)
     from sph_engine.shapes import pitch_rotation
@@ -79,7 +70,6 @@ def wedge_run(dp, quiet=False, overrides=None):
     hist = run.bodies[0].history
     t = np.array([h[0] for h in hist])
     fz = np.array([h[4][2] for h in hist])
-    log = sampler[0]
     return scene, run, compile_s, {
         "v": v, "t_entry": t_entry, "t": t - t_entry, "force": fz,
         "probe_t": log.array("t") - t_entry, "pressure": log.array("pressure"),

@@ -5,8 +5,7 @@ dam-break case measures from the particles."""
 
 import numpy as np
 
-from ..assemble.inprocess import timed_run
-from ..assemble.probes import ProbeLog, ProbeSampler
+from ..assemble.probes import probed_run
 from .common import case_scene, row
 from .registry import case
 
@@ -18,19 +17,13 @@ GAUGE_XS = (0.2, 0.5, 0.8)               # of the tank width
 
 def _probe_run(scene_name, dp, overrides, probes, quiet, record_front=False):
     scene = case_scene(scene_name, dp, {**(overrides or {}), **probes})
-    log, fronts = [], []
+    fronts = []
 
-    def start(run):
-        log.append(ProbeLog(ProbeSampler(scene, run)))
-
-    def on_step(run):
-        if log:
-            log[0](run)
-            if record_front and log[0].samples and log[0].samples[-1].step == run.step:
-                from sph_engine.kinds import FLUID
-                fronts.append(float(run.p.pos[0, run.p.kind == FLUID].max()))
-    run, compile_s = timed_run(scene, quiet=quiet, before_stepping=start, on_step=on_step)
-    return scene, run, compile_s, log[0], np.asarray(fronts)
+    def front(run):  # the particles' front at each sample, beside the gauges'
+        from sph_engine.kinds import FLUID
+        fronts.append(float(run.p.pos[0, run.p.kind == FLUID].max()))
+    run, compile_s, log = probed_run(scene, quiet, front if record_front else None)
+    return scene, run, compile_s, log, np.asarray(fronts)
 
 
 @case(name="probes-hydrostatic", scene="hydrostatic-2d",
