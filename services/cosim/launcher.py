@@ -27,7 +27,7 @@ import zenoh
 
 import schemas
 
-from . import keys, transport
+from . import auth, keys, transport
 from ..assemble.progress import Progress
 from ..assemble.provenance import git_commit, versions
 from ..scene import Scene, load_scene, scene_to_dict, to_toml
@@ -125,13 +125,17 @@ class Stack:
     """The service processes of one run: spawn them, read their logs' tails, see who exited,
     and stop them all (the recorder last, so it hears every other message)."""
 
-    def __init__(self, run_dir: Path, comps: list, base: dict, recorder_extra: dict, control):
+    def __init__(self, run_dir: Path, comps: list, base: dict, recorder_extra: dict, control,
+                 creds: dict = None):
         self.run_dir, self.comps, self.base = run_dir, comps, base
         self.recorder_extra, self.control = recorder_extra, control
+        self.creds = creds or {}
         self.procs = {}
 
     def spawn(self, comp: str) -> None:
-        cfg = dict(self.base, **self.recorder_extra) if comp == "recorder" else self.base
+        cfg = dict(self.base, **self.recorder_extra) if comp == "recorder" else dict(self.base)
+        if comp in self.creds:
+            cfg["auth"] = self.creds[comp]
         errf = open(self.run_dir / f"{comp}.log", "w")
         # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
         # a small machine that spin starves the body process the SPH is waiting for
@@ -139,17 +143,29 @@ class Stack:
         env.setdefault("GOMP_SPINCOUNT", "20000")
         # -P: the project's modules, never a same-named file in the user's directory; a session
         # of its own: a Ctrl-C in the terminal reaches the launcher only, which stops the
-        # services in order (the recorder finishes the log) instead of each dying mid-write
-        self.procs[comp] = (subprocess.Popen(
-            [sys.executable, "-P", "-m", "services.cosim.worker", comp, json.dumps(cfg)],
-            stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(), env=env,
-            start_new_session=True), errf)
+        # services in order (the recorder finishes the log) instead of each dying mid-write;
+        # the config through stdin: it holds the service's password
+        proc = subprocess.Popen(
+            [sys.executable, "-P", "-m", "services.cosim.worker", comp, "-"],
+            stdin=subprocess.PIPE, stdout=errf, stderr=subprocess.STDOUT, cwd=os.getcwd(),
+            env=env, start_new_session=True)
+        try:
+            proc.stdin.write(json.dumps(cfg).encode())
+            proc.stdin.close()
+        except OSError:  # it died at once: exited() reports it with its log
+            pass
+        self.procs[comp] = (proc, errf)
 
     def start(self) -> None:
         for comp in self.comps:  # recorder first: it must hear everything
             self.spawn(comp)
         (self.run_dir / "pids.json").write_text(
             json.dumps({c: p.pid for c, (p, _) in self.procs.items()}))
+        # where the run's router is (no secret: joining it takes a service's password)
+        (self.run_dir / "run.json").write_text(json.dumps(
+            {"run_id": self.base["run_id"],
+             "endpoint": self.base["connect"] or self.base["router"],
+             "authenticated": bool(self.creds)}))
 
     def tail(self, comp: str, n: int = 5) -> str:
         try:
@@ -328,13 +344,16 @@ def run_metadata(scene: Scene, run_id: str) -> dict:
             **{f"version.{k}": v for k, v in versions().items()}}
 
 
-def router_config(router: str):
-    """(zenoh config of the launcher, endpoint the services connect to): the launcher hosts a
-    router on a free loopback port, or joins the user's router."""
+def router_config(router: str, run_id: str = "", creds: dict = None):
+    """(zenoh config of the launcher, endpoint the services connect to, cleanup after opening):
+    the launcher hosts a router on a free loopback port, authenticated and access-controlled
+    when creds are given (services/cosim/auth.py), or joins the user's router."""
     if router:
-        return transport.config(router=router), router
+        return transport.config(router=router), router, lambda: None
     port = transport.free_port()
-    return transport.config(listen=[transport.endpoint(port)], mode="router"), transport.endpoint(port)
+    conf = transport.config(listen=[transport.endpoint(port)], mode="router")
+    forget = auth.secure_router(conf, run_id, creds) if creds else (lambda: None)
+    return conf, transport.endpoint(port), forget
 
 
 def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: float = 10.0,
@@ -359,8 +378,12 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=stream, flush=True))
     say(f"run {run_id}: scene {scene.name}; processes: {', '.join(comps)}; log {log}")
 
-    conf, connect = router_config(router)
-    session = zenoh.open(conf)
+    creds = None if router else auth.credentials(comps)
+    conf, connect, forget = router_config(router, run_id, creds)
+    try:
+        session = zenoh.open(conf)
+    finally:
+        forget()  # the router has read its users: the file goes
     mon = Monitor(session, run_id)
     control = keys.step_publisher(session, keys.key(run_id, "launcher", "control"))
     base = {"run_id": run_id, "connect": "" if router else connect, "router": router,
@@ -368,7 +391,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
             "first_step_timeout_s": first_step_timeout_s, "epoch_ns": time.time_ns(),
             "parent_pid": os.getpid()}
     stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": run_metadata(scene, run_id)},
-                  control)
+                  control, creds)
     t_start = time.monotonic()
     result = RunResult(ok=False, run_id=run_id, log=log, components=comps)
     handlers, bar = {}, None

@@ -15,10 +15,12 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def config(listen=(), connect=(), router: str = "", mode: str = "peer") -> zenoh.Config:
+def config(listen=(), connect=(), router: str = "", mode: str = "peer",
+           auth: dict = None) -> zenoh.Config:
     """listen/connect: endpoints like "tcp/127.0.0.1:7447". router: connect in client mode to a
     Zenoh router at that endpoint instead (services on several hosts). mode: "peer", "client"
-    or "router"."""
+    or "router". auth: {"user", "password"} to present to a router that authenticates (the
+    launcher's, services/cosim/auth.py)."""
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps("client" if router else mode))
     c.insert_json5("scouting/multicast/enabled", "false")
@@ -27,6 +29,9 @@ def config(listen=(), connect=(), router: str = "", mode: str = "peer") -> zenoh
     c.insert_json5("connect/endpoints", json.dumps([router] if router else list(connect)))
     c.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
                    str(WAIT_BEFORE_CLOSE_US))
+    if auth:
+        c.insert_json5("transport/auth/usrpwd",
+                       json.dumps({"user": auth["user"], "password": auth["password"]}))
     return c
 
 

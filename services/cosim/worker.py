@@ -1,4 +1,6 @@
-"""Process entry point of a service: python -m services.cosim.worker COMPONENT CONFIG_JSON."""
+"""Process entry point of a service: python -m services.cosim.worker COMPONENT CONFIG_JSON, or
+COMPONENT - to read the config from stdin (how the launcher starts them: the config holds the
+service's credentials, which must not show on the command line)."""
 import ctypes
 import json
 import os
@@ -27,7 +29,7 @@ def main(argv=None) -> int:
         print(f"usage: python -m services.cosim.worker {{{'|'.join(COMPONENTS)}}} CONFIG_JSON",
               file=sys.stderr)
         return 2
-    config = json.loads(argv[1])
+    config = json.loads(sys.stdin.read() if argv[1] == "-" else argv[1])
     config["component"] = argv[0]
     die_with_parent(config.get("parent_pid"))
     if os.environ.get("DITCH_DUMP_STACKS_AFTER"):  # hang diagnosis: stacks to the service log

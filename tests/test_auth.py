@@ -1,0 +1,123 @@
+"""Authenticated runs (issue 15): only the processes the launcher started can publish or
+subscribe on a run's keys, and each publishes only on its own component's keys."""
+import json
+import threading
+import time
+
+import pytest
+import zenoh
+
+from services.cosim import auth, keys, transport
+from services.cosim.launcher import launch
+from services.logs.read import records
+
+RUN = "rtest"
+
+
+def _client(endpoint, user=None, password=None):
+    c = transport.config(connect=[endpoint], mode="client",
+                         auth={"user": user, "password": password} if user else None)
+    c.insert_json5("connect/timeout_ms", "2000")
+    c.insert_json5("connect/exit_on_failure", "true")
+    return zenoh.open(c)
+
+
+@pytest.fixture
+def router():
+    creds = auth.credentials(["sph", "body", "recorder"])
+    port = transport.free_port()
+    conf = transport.config(listen=[transport.endpoint(port)], mode="router")
+    forget = auth.secure_router(conf, RUN, creds)
+    session = zenoh.open(conf)
+    forget()
+    heard = []
+    sub = session.declare_subscriber(keys.run_keys(RUN),
+                                     lambda s: heard.append((str(s.key_expr), s.payload.to_bytes())))
+    yield transport.endpoint(port), creds, heard
+    sub.undeclare()
+    session.close()
+
+
+def _settle(pred, timeout=3.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout and not pred():
+        time.sleep(0.05)
+
+
+def test_a_stranger_or_a_wrong_password_cannot_join(router):
+    endpoint, creds, _ = router
+    with pytest.raises(zenoh.ZError):
+        _client(endpoint)
+    with pytest.raises(zenoh.ZError):
+        _client(endpoint, "sph", creds["sph"]["password"] + "x")
+    with pytest.raises(zenoh.ZError):
+        _client(endpoint, "stranger", creds["sph"]["password"])
+
+
+def test_a_member_publishes_only_on_its_own_keys(router):
+    endpoint, creds, heard = router
+    sph = _client(endpoint, "sph", creds["sph"]["password"])
+    body = _client(endpoint, "body", creds["body"]["password"])
+    rec = _client(endpoint, "recorder", creds["recorder"]["password"])
+    try:
+        got = []
+        rec.declare_subscriber(keys.run_keys(RUN), lambda s: got.append(str(s.key_expr)))
+        time.sleep(0.3)
+        sph.put(keys.key(RUN, "sph", "loads"), b"sph's own")
+        body.put(keys.key(RUN, "body", "state"), b"body's own")
+        body.put(keys.key(RUN, "sph", "progress"), b"forged")            # not its component
+        body.put(keys.key(RUN, "launcher", "control"), b"forged stop")   # nor the launcher's
+        rec.put(keys.key(RUN, "sph", "loads"), b"forged")
+        _settle(lambda: len(heard) >= 2 and len(got) >= 2)
+        time.sleep(0.3)
+        assert sorted(heard) == [(keys.key(RUN, "body", "state"), b"body's own"),
+                                 (keys.key(RUN, "sph", "loads"), b"sph's own")]
+        # the recorder hears members through the router (its own put is local to it)
+        assert keys.key(RUN, "sph", "progress") not in got
+        assert keys.key(RUN, "launcher", "control") not in got
+        assert {keys.key(RUN, "sph", "loads"), keys.key(RUN, "body", "state")} <= set(got)
+    finally:
+        for s in (sph, body, rec):
+            s.close()
+
+
+def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path):
+    """The real launcher: a stranger who has the endpoint and the run id (run.json says both)
+    cannot join to publish a forged end or read a message; the run finishes unharmed."""
+    box = {}
+    th = threading.Thread(target=lambda: box.update(res=launch(
+        "floating-cube-2d", {"sph.dp": 1.0, "time.end": 1.0}, out_dir=str(tmp_path),
+        quiet=True)))
+    th.start()
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and not list(tmp_path.glob("*/run.json")):
+            time.sleep(0.1)
+        info = json.loads(next(tmp_path.glob("*/run.json")).read_text())
+        assert info["authenticated"] and info["endpoint"].startswith("tcp/127.0.0.1:")
+        refused = 0
+        for user in (None, "sph", "launcher"):
+            try:
+                s = _client(info["endpoint"], user, "guess")
+            except zenoh.ZError:
+                refused += 1
+                continue
+            s.put(keys.key(info["run_id"], "sph", "progress"), b"\x08\x01")
+            s.close()
+        assert refused == 3
+        # nothing secret on the services' command lines (any local user can read those)
+        pids = json.loads(next(tmp_path.glob("*/pids.json")).read_text())
+        for comp, pid in pids.items():
+            try:
+                cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
+            except OSError:
+                continue
+            assert cmd[-3:-1] == [comp.encode(), b"-"], cmd
+    finally:
+        th.join(300)
+    res = box["res"]
+    assert res.ok, res.message
+    recs, complete = records(res.log)
+    assert complete
+    steps = [r.msg.step for r in recs if r.topic.endswith("/body/state")]
+    assert steps == list(range(res.progress["steps"] + 1))
