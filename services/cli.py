@@ -50,8 +50,7 @@ def _cmd_run(args) -> int:
         overrides["sph.dp"] = args.dp
     if args.end is not None:
         overrides["time.end"] = args.end
-    if not (math.isfinite(args.deadline) and args.deadline > 0):
-        raise SceneError(f"run: --deadline must be a positive number of seconds, got {args.deadline}")
+    _check_deadline("run", args.deadline)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SceneError(f"run: --out {args.out}: exists and is not a folder")
@@ -71,6 +70,35 @@ def _cmd_run(args) -> int:
     from .cosim.launcher import components_of, launch
     print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
     res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline, router=args.router or "")
+    return _report(res)
+
+
+def _check_deadline(cmd: str, deadline: float) -> None:
+    if not (math.isfinite(deadline) and deadline > 0):
+        raise SceneError(f"{cmd}: --deadline must be a positive number of seconds, got {deadline}")
+
+
+def _cmd_resume(args) -> int:
+    from .assemble.checkpoint import CheckpointError
+    from .cosim.launcher import SCENE_FILE, components_of, launch, resume_plan
+    _check_deadline("resume", args.deadline)
+    if not Path(args.run_dir).is_dir():
+        raise SceneError(f"resume: {args.run_dir}: no such run folder")
+    try:
+        plan = resume_plan(args.run_dir)
+    except CheckpointError as e:
+        raise SceneError(f"resume: {e}") from None
+    scene_file = str((Path(args.run_dir) / SCENE_FILE).resolve())
+    scene = load_scene(scene_file)
+    print(f"scene {scene.name}: resuming {args.run_dir} at step {plan.step} "
+          f"(t = {plan.sim_time:.6g} s of {scene.time.end:g} s) into {plan.segment}")
+    print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
+    res = launch(scene_file, {}, deadline_s=args.deadline, resume=plan)
+    return _report(res)
+
+
+def _report(res) -> int:
+    """The end of a `run` or `resume`: its summary, or why it failed, and the exit code."""
     if res.interrupted:  # SIGINT 130, SIGTERM 143: the launcher said so and stopped cleanly
         print(f"log: {res.log}", file=sys.stderr)
         return res.interrupted
@@ -225,6 +253,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--router", help="connect every service to this Zenoh router endpoint, "
                                       "e.g. tcp/10.0.0.5:7447, instead of the launcher's own")
     run.set_defaults(func=_cmd_run)
+    res = sub.add_parser("resume", help="continue a run from its newest checkpoint "
+                                        "(after a crash, a kill or a stop)")
+    res.add_argument("run_dir", help="the run's folder, e.g. out/heli-drop-calm-r1a2b3c4d")
+    res.add_argument("--deadline", type=float, default=10.0,
+                     help="abort when a step takes longer than this [s] (default 10)")
+    res.set_defaults(func=_cmd_resume)
     rot = sub.add_parser("rotor", help="rotor models")
     rotsub = rot.add_subparsers(dest="rotor_command", required=True)
     rotsub.add_parser("list", help="the rotor models available and where each comes from") \

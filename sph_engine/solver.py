@@ -92,6 +92,7 @@ class Run:
     wrench_scratch: tuple = ()
     boundary_density: Callable = None  # mDBC pass (mdbc.py), None with plain DBC
     boundary_geometry: tuple = ()      # mDBC: (normals (dim, npid), depth (npid,)) by pid
+    next_output: float = 0.0           # time of the next output (advance keeps it)
 
 
 def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
@@ -335,16 +336,20 @@ def check_tunnelling(run: Run) -> None:
 def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
             on_output: Optional[Callable[[Run], None]] = None,
             progress: Optional[Callable[[Run], None]] = None, max_steps: Optional[int] = None,
-            on_step: Optional[Callable[[Run], None]] = None):
+            on_step: Optional[Callable[[Run], None]] = None,
+            next_output: Optional[float] = None):
     """Step until t_end (or max_steps). Calls on_output at t = 0, every output_dt and at the end;
-    on_step after every step (probes); progress about once a second."""
-    next_out = run.t
+    on_step after every step (probes); progress about once a second. next_output: the time of
+    the first output (a resumed run continues its schedule), default now. `run.next_output`
+    is kept current, so a checkpoint can save it."""
+    next_out = run.t if next_output is None else next_output
     last_progress = time.perf_counter()
     steps0 = run.step
     while run.t < t_end - 1e-12 and (max_steps is None or run.step - steps0 < max_steps):
         if on_output is not None and output_dt and run.t >= next_out - 1e-12:
             on_output(run)
             next_out += output_dt
+        run.next_output = next_out
         t0 = time.perf_counter()
         step(run)
         run.wall_s += time.perf_counter() - t0

@@ -82,7 +82,7 @@ def test_a_member_publishes_only_on_its_own_keys(router):
 
 
 def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path):
-    """The real launcher: a stranger who has the endpoint and the run id (run.json says both)
+    """The real launcher: a stranger who has the endpoint and the run id (router.json says both)
     cannot join to publish a forged end or read a message; the run finishes unharmed."""
     box = {}
     th = threading.Thread(target=lambda: box.update(res=launch(
@@ -91,9 +91,9 @@ def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path):
     th.start()
     try:
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 60 and not list(tmp_path.glob("*/run.json")):
+        while time.monotonic() - t0 < 60 and not list(tmp_path.glob("*/router.json")):
             time.sleep(0.1)
-        info = json.loads(next(tmp_path.glob("*/run.json")).read_text())
+        info = json.loads(next(tmp_path.glob("*/router.json")).read_text())
         assert info["authenticated"] and info["endpoint"].startswith("tcp/127.0.0.1:")
         refused = 0
         for user in (None, "sph", "launcher"):

@@ -25,7 +25,26 @@ def rotor_of(scene, body):
         hub_z = x[vertical] + (quat.to_matrix(q) @ hub)[vertical]
         level = water if water_level is None else water_level
         return checked_step(model, name, t, state, Environment(hub_height=hub_z - level, weight=weight))
+    wrench.model = model
     return wrench
+
+
+def save_rotor(model):
+    """The model's memory for a checkpoint (None for a stateless model: no save_state)."""
+    save = getattr(model, "save_state", None)
+    return None if save is None else save()
+
+
+def restore_rotor(model, state, name: str) -> None:
+    """Give a model back its saved memory; a saved memory the model cannot take is an error."""
+    if state is None:
+        return
+    restore = getattr(model, "restore_state", None)
+    if restore is None:
+        from rotor import RotorModelError
+        raise RotorModelError(f"rotor model {name!r} has saved state in the checkpoint but no "
+                              f"restore_state()")
+    restore(state)
 
 
 def checked_step(model, name: str, t: float, state, env):

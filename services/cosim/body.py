@@ -8,17 +8,19 @@ import rigid_body
 import schemas
 from sph_engine.shapes import to_3d
 
+from ..assemble import checkpoint
 from ..assemble.bodies import accelerometer_points, kinematics_of, rigid_body_of
 from ..assemble.link import angular_velocity_world, body_loads, gravity_3d
 from . import keys
 from .participant import serve
 
 
-def state_message(k: int, t: float, s: rigid_body.BodyState):
+def state_message(k: int, t: float, s: rigid_body.BodyState, cut: bool = False):
     return schemas.BodyState(
         step=k, sim_time=t, position=schemas.vec3(s.x), orientation=schemas.quat(s.q),
         velocity=schemas.vec3(s.v), angular_velocity=schemas.vec3(angular_velocity_world(s)),
-        acceleration=schemas.vec3(s.acc), angular_acceleration=schemas.vec3(s.alpha))
+        acceleration=schemas.vec3(s.acc), angular_acceleration=schemas.vec3(s.alpha),
+        checkpoint=cut)
 
 
 def frame_message(t: float, s: rigid_body.BodyState):
@@ -117,9 +119,18 @@ def _work(part) -> None:
     # who opens it later
     scene_pub.put(scene_message(scene.bodies[0].shape, scene.dim).SerializeToString(),
                   attachment=keys.step_attachment(0))
-    k, t, next_frame = 0, 0.0, 0.0
+    k, t, next_frame, cut = 0, 0.0, 0.0, False
+    run_dir, resume = part.config.get("run_dir"), part.config.get("resume_step")
+    if resume is not None:
+        arrays, info = checkpoint.load(run_dir, resume, "body")
+        state, k, t, next_frame = checkpoint.restore_body(arrays), resume, info["t"], info["next_frame"]
     while True:
-        pub.put(schemas.encode(state_message(k, t, state)))
+        if cut:  # the SPH service chose this step for a checkpoint (on the loads of k - 1)
+            _, size, secs = checkpoint.save(run_dir, k, "body", checkpoint.body_state(state),
+                                            {"t": t, "next_frame": next_frame})
+            print(f"body: checkpoint of step {k} (t = {t:.6g} s): {size} bytes in {secs:.3f} s",
+                  flush=True)
+        pub.put(schemas.encode(state_message(k, t, state, cut)))
         if acc_pub is not None:
             a = rigid_body.point_acceleration(state, points)
             acc_pub.put(schemas.encode(schemas.Accelerometers(
@@ -141,3 +152,4 @@ def _work(part) -> None:
             state = rigid_body.step(state, body, body_loads(body, f, g3, rf), m, loads.dt)
         t = loads.sim_time + loads.dt
         k += 1
+        cut = loads.checkpoint and bool(run_dir)

@@ -28,11 +28,51 @@ import zenoh
 import schemas
 
 from . import auth, keys, transport
+from .logfile import log_segments
+from ..assemble import checkpoint
 from ..assemble.progress import Progress
 from ..assemble.provenance import git_commit, versions
 from ..scene import Scene, load_scene, scene_to_dict, to_toml
 
 STOP_GRACE_S = 5.0
+SCENE_FILE = "scene.toml"   # the resolved scene of a run, in its folder (what resume loads)
+RUN_FILE = "run.json"       # the run's clock and components (written once, at the start)
+
+
+@dataclass
+class Resume:
+    """Where a resumed run starts: its folder, the checkpoint step and time, the log segment
+    it writes and the one it continues, and the log clock of the first segment."""
+    run_dir: Path
+    step: int
+    sim_time: float
+    segment: str
+    previous: str
+    epoch_ns: int
+    run_id: str
+
+
+def resume_plan(run_dir) -> Resume:
+    """How to continue the run in run_dir from its newest complete checkpoint; raises
+    checkpoint.CheckpointError saying what is missing."""
+    run_dir = Path(run_dir)
+    for f in (SCENE_FILE, RUN_FILE):
+        if not (run_dir / f).is_file():
+            raise checkpoint.CheckpointError(f"{run_dir}: no {f}: not the folder of a run by "
+                                             f"`ditch run` (or one from before resume existed)")
+    info = json.loads((run_dir / RUN_FILE).read_text())
+    comps = [c for c in info["components"] if c != "recorder"]
+    k = checkpoint.latest(run_dir, comps)
+    if k is None:
+        raise checkpoint.CheckpointError(
+            f"{run_dir}: no complete checkpoint (every one of {', '.join(comps)} saves one; set "
+            f"checkpoint.every_steps or checkpoint.every_minutes in the scene)")
+    _, sph = checkpoint.load(run_dir, k, "sph")
+    segments = log_segments(run_dir)
+    return Resume(run_dir, k, float(sph["t"]), f"run.resume{len(segments)}.mcap",
+                  segments[-1].name if segments else "", int(info["epoch_ns"]), info["run_id"])
+
+
 
 
 @dataclass
@@ -136,7 +176,7 @@ class Stack:
         cfg = dict(self.base, **self.recorder_extra) if comp == "recorder" else dict(self.base)
         if comp in self.creds:
             cfg["auth"] = self.creds[comp]
-        errf = open(self.run_dir / f"{comp}.log", "w")
+        errf = open(self.run_dir / f"{comp}.log", "a")  # a resumed run adds to them
         # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
         # a small machine that spin starves the body process the SPH is waiting for
         env = dict(os.environ)
@@ -162,7 +202,7 @@ class Stack:
         (self.run_dir / "pids.json").write_text(
             json.dumps({c: p.pid for c, (p, _) in self.procs.items()}))
         # where the run's router is (no secret: joining it takes a service's password)
-        (self.run_dir / "run.json").write_text(json.dumps(
+        (self.run_dir / "router.json").write_text(json.dumps(
             {"run_id": self.base["run_id"],
              "endpoint": self.base["connect"] or self.base["router"],
              "authenticated": bool(self.creds)}))
@@ -289,14 +329,19 @@ def wait_for_services(stack: Stack, mon: Monitor, timeout_s: float = 120.0) -> N
 
 
 def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_s: float,
-              bar=None) -> None:
+              bar=None, every_second=None) -> None:
     """Watch the run until the SPH service says it is done; raises RunFailed when a service
     vanishes or exits, the fluid solve stops, or no step arrives within the deadline (the
-    first step may take longer: numba compiles or loads its cache)."""
+    first step may take longer: numba compiles or loads its cache). every_second(): called
+    about once a second (the checkpoint commit)."""
     comps = stack.comps
     mon.activity = time.monotonic()
     started_stepping = False
+    last_tick = time.monotonic()
     while True:
+        if every_second is not None and time.monotonic() - last_tick >= 1.0:
+            every_second()
+            last_tick = time.monotonic()
         try:
             kind, what = mon.events.get(timeout=0.1)
         except queue.Empty:
@@ -358,13 +403,16 @@ def router_config(router: str, run_id: str = "", creds: dict = None):
 
 def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: float = 10.0,
            first_step_timeout_s: float = 300.0, router: str = "", stream=None,
-           quiet: bool = False) -> RunResult:
-    """Run a scene as co-simulation processes; returns when the run has ended either way."""
+           quiet: bool = False, resume: "Resume" = None) -> RunResult:
+    """Run a scene as co-simulation processes; returns when the run has ended either way.
+    resume: continue a run from its checkpoint instead (`resume_plan`)."""
     overrides = overrides or {}
     scene = load_scene(scene_name, overrides)  # a bad scene is refused before any process
     comps = components_of(scene)
-    run_id = "r" + secrets.token_hex(4)
-    run_dir = Path(out_dir) / f"{scene.name}-{run_id}"
+    # a resumed run keeps its id, so its segments' channels are the same keys (the old
+    # processes are gone; the new router's port and passwords are new anyway)
+    run_id = "r" + secrets.token_hex(4) if resume is None else resume.run_id
+    run_dir = Path(out_dir) / f"{scene.name}-{run_id}" if resume is None else resume.run_dir
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / ".write-test").write_bytes(b"")
@@ -373,10 +421,16 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         from ..scene import SceneError
         raise SceneError(f"run: --out {out_dir}: cannot write the run folder there: "
                          f"{e.strerror or e}") from None
-    log = run_dir / "run.mcap"
+    log = run_dir / ("run.mcap" if resume is None else resume.segment)
+    epoch_ns = time.time_ns() if resume is None else resume.epoch_ns
+    if resume is None:  # what `ditch resume` needs: the resolved scene, the log's clock
+        (run_dir / SCENE_FILE).write_text(to_toml(scene_to_dict(scene)))
+        (run_dir / RUN_FILE).write_text(json.dumps({"scene": scene.name, "run_id": run_id,
+                                                    "epoch_ns": epoch_ns, "components": comps}))
     stream = sys.stderr if stream is None else stream  # at call time: tests swap stderr
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=stream, flush=True))
-    say(f"run {run_id}: scene {scene.name}; processes: {', '.join(comps)}; log {log}")
+    say(f"run {run_id}: scene {scene.name}; processes: {', '.join(comps)}; log {log}"
+        + (f"; resumed at step {resume.step} (t = {resume.sim_time:.6g} s)" if resume else ""))
 
     creds = None if router else auth.credentials(comps)
     conf, connect, forget = router_config(router, run_id, creds)
@@ -388,10 +442,22 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     control = keys.step_publisher(session, keys.key(run_id, "launcher", "control"))
     base = {"run_id": run_id, "connect": "" if router else connect, "router": router,
             "scene": scene_name, "overrides": overrides, "deadline_s": deadline_s,
-            "first_step_timeout_s": first_step_timeout_s, "epoch_ns": time.time_ns(),
-            "parent_pid": os.getpid()}
-    stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": run_metadata(scene, run_id)},
-                  control, creds)
+            "first_step_timeout_s": first_step_timeout_s, "epoch_ns": epoch_ns,
+            "parent_pid": os.getpid(), "run_dir": str(run_dir.resolve()),
+            "resume_step": None if resume is None else resume.step}
+    meta = run_metadata(scene, run_id)
+    if resume is not None:  # the segment says what it continues (services/logs/read.py)
+        meta.update({"resume.previous": resume.previous, "resume.step": resume.step,
+                     "resume.sim_time": repr(resume.sim_time)})
+    stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": meta}, control, creds)
+    saving = [c for c in comps if c != "recorder"]
+    committed = [None if resume is None else resume.step]
+
+    def commit_checkpoint():
+        try:
+            committed[0] = checkpoint.commit(run_dir, saving, committed[0])
+        except (OSError, checkpoint.CheckpointError) as e:
+            say(f"\nditch: warning: checkpoint not committed: {e}")
     t_start = time.monotonic()
     result = RunResult(ok=False, run_id=run_id, log=log, components=comps)
     handlers, bar = {}, None
@@ -403,7 +469,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         wait_for_services(stack, mon)
         control.put(schemas.encode(schemas.RunControl(command="start", run_id=run_id)))
         bar = Progress(scene.time.end, stream, label="") if not quiet else None
-        supervise(stack, mon, deadline_s, first_step_timeout_s, bar)
+        supervise(stack, mon, deadline_s, first_step_timeout_s, bar,
+                  commit_checkpoint if scene.checkpoint else None)
         if bar is not None:
             with mon.lock:
                 last = mon.progress
@@ -453,6 +520,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
             signal.signal(sig, signal.SIG_IGN)
         result.wall_s = time.monotonic() - t_start
         stack.kill_leftovers()
+        if scene.checkpoint:
+            commit_checkpoint()
         for sub in mon.subs:
             try:
                 sub.undeclare()

@@ -2,6 +2,7 @@
 schemas embedded) is read back here in one streaming pass that needs no footer or index, so
 the launcher can check the log it made and services/logs can read any log, torn or foreign."""
 from dataclasses import dataclass
+from pathlib import Path
 
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -62,3 +63,56 @@ class _Scan:
             except Exception as e:  # the torn end (EndOfFile, a cut record, a bad CRC)
                 self.error = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
         self.lost = None if self.complete else self.error or "no footer"
+
+
+def log_segments(run_dir) -> list:
+    """A run's log files in order: run.mcap, then run.resume1.mcap, run.resume2.mcap, ...
+    (one per `ditch resume`)."""
+    run_dir = Path(run_dir)
+    out = [run_dir / "run.mcap"] if (run_dir / "run.mcap").is_file() else []
+    i = 1
+    while (run_dir / f"run.resume{i}.mcap").is_file():
+        out.append(run_dir / f"run.resume{i}.mcap")
+        i += 1
+    return out
+
+
+def segments_of(path) -> list:
+    """The files that make up the log at path: a run folder or any segment of a resumed run
+    gives all its segments in order; any other file is one log by itself."""
+    p = Path(path)
+    if p.is_dir():
+        return log_segments(p)
+    segs = log_segments(p.parent)
+    if len(segs) > 1 and any(s.name == p.name for s in segs):
+        return segs
+    return [p]
+
+
+class _Joined:
+    """The segments of a resumed run read as one log (the attributes of _Scan). A segment
+    written by a resume starts at the checkpoint step K it names (metadata resume.step); the
+    segment before it ran on past K until it stopped, so its messages of steps >= K are
+    dropped: the resumed run wrote those again. Metadata is the first segment's, channels all
+    of theirs; complete and lost are the last segment's (an earlier one is torn by nature
+    when its run was killed)."""
+
+    def __init__(self, paths, topics=None, want_messages=True):
+        parts = [_Scan(p, topics, want_messages) for p in paths]
+        self.path, self.segments = paths[0], parts
+        self.records, self.channels, self.metadata = [], {}, dict(parts[0].metadata)
+        for i, sc in enumerate(parts):
+            nxt = parts[i + 1].metadata.get("resume.step") if i + 1 < len(parts) else None
+            cut = int(nxt) if nxt is not None else None
+            self.records += [r for r in sc.records if cut is None or r.sequence < cut]
+            self.channels.update({(i, k): ch for k, ch in sc.channels.items()})
+        self.metadata["segments"] = str(len(parts))
+        self.complete, self.error, self.lost = parts[-1].complete, parts[-1].error, parts[-1].lost
+
+
+def scan_log(path, topics=None, want_messages=True):
+    """One log, whole: a single file (_Scan) or the segments of a resumed run (_Joined)."""
+    segs = segments_of(path)
+    if len(segs) == 1:
+        return _Scan(segs[0], topics, want_messages)
+    return _Joined(segs, topics, want_messages)

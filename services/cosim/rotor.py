@@ -3,7 +3,8 @@ import schemas
 
 from .participant import serve
 from ..assemble.bodies import rigid_body_of
-from ..assemble.rotor import rotor_of
+from ..assemble import checkpoint
+from ..assemble.rotor import restore_rotor, rotor_of, save_rotor
 
 
 def main(config: dict) -> int:
@@ -19,8 +20,17 @@ def _work(part) -> None:
     surfaces = part.inbox("sph", "surface")
     first, deadline = part.begin()
     k = 0
+    run_dir, resume = part.config.get("run_dir"), part.config.get("resume_step")
+    if resume is not None:
+        _, info = checkpoint.load(run_dir, resume, "rotor")
+        restore_rotor(wrench.model, info["model_state"], scene.rotor.model)
+        k = resume
     while True:
-        s = states.take(k, first if k == 0 else deadline)
+        s = states.take(k, first if k == resume or k == 0 else deadline)
+        if s.checkpoint and run_dir and k != resume:  # state k begins a checkpointed step
+            _, size, secs = checkpoint.save(run_dir, k, "rotor", {},
+                                            {"model_state": save_rotor(wrench.model)})
+            print(f"rotor: checkpoint of step {k}: {size} bytes in {secs:.3f} s", flush=True)
         level = surfaces.take(k, first if k == 0 else deadline).level
         f, m = wrench(s.sim_time, s, level)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),

@@ -10,7 +10,9 @@ from sph_engine.kinds import FLUID
 from sph_engine.shapes import to_3d
 from sph_engine.solver import StabilityError, advance
 
+from ..assemble import checkpoint
 from ..assemble.bodies import inside_bodies
+from ..assemble.checkpoint import Schedule
 from ..assemble.inprocess import monitor_line, summary
 from ..assemble.link import hub_probe, pose_from, wrench_to_3d
 from ..assemble.rotor import rotor_probe
@@ -24,12 +26,12 @@ class RemoteBody:
     service answers with the state of step k+1."""
 
     def __init__(self, geometry, dim, inbox, loads_pub, deadline_s, first_deadline_s,
-                 surface_pub=None, probe=None):
+                 surface_pub=None, probe=None, k0=0, schedule=None):
         self.geometry, self.dim, self.inbox, self.pub = geometry, dim, inbox, loads_pub
         self.surface_pub, self.probe = surface_pub, probe
         if probe is not None:
             self.surface_probe = self._surface_probe
-        self.deadline_s, self.k = deadline_s, 0
+        self.deadline_s, self.k, self.schedule = deadline_s, k0, schedule
         self.msg = None
         self.wait_s = 0.0  # time spent waiting for the body: the exchange cost per step
         self.receive(first_deadline_s)
@@ -57,8 +59,11 @@ class RemoteBody:
 
     def advance(self, wrench, dt, t):
         f, mo = wrench_to_3d(wrench, self.dim)
+        # decided one step ahead, so the body saves the same step k+1 (assemble/checkpoint.py)
+        cut = self.schedule is not None and self.schedule.due(self.k + 1)
         self.pub.put(schemas.encode(schemas.Loads(step=self.k, sim_time=t, force=schemas.vec3(f),
-                                                  moment=schemas.vec3(mo), source="sph", dt=dt)))
+                                                  moment=schemas.vec3(mo), source="sph", dt=dt,
+                                                  checkpoint=cut)))
         self.k += 1
         self.receive(self.deadline_s)
 
@@ -116,15 +121,21 @@ def probe_messages(sample, sampler, dim):
 
 
 def probe_publisher(part, scene, run):
-    """on_step callback: the scene's probes every probes.every steps, each kind on its topic."""
+    """on_step callback: the scene's probes every probes.every steps, each kind on its topic.
+    on_step(run, sections=False) leaves out the section loads (a resumed run's first sample:
+    the log has those loads already)."""
+    import dataclasses
     from ..assemble.probes import ProbeSampler
     sampler = ProbeSampler(scene, run)
     pubs = {}
 
-    def on_step(run):
+    def on_step(run, sections=True):
         if not sampler.due(run):
             return
-        for topic, msg in probe_messages(sampler.sample(run), sampler, scene.dim):
+        sample = sampler.sample(run)
+        if not sections:
+            sample = dataclasses.replace(sample, loads_step=-1)
+        for topic, msg in probe_messages(sample, sampler, scene.dim):
             if topic not in pubs:
                 pubs[topic] = part.publisher(topic)
             pubs[topic].put(schemas.encode(msg))
@@ -156,13 +167,23 @@ def _work(part) -> None:
     probe = rotor_probe(scene) if scene.rotor else None
     first, deadline = part.begin()
     links = []
+    run_dir, resume = part.config.get("run_dir"), part.config.get("resume_step")
+    k0 = resume or 0
+    schedule = Schedule(scene.checkpoint, k0) if scene.checkpoint and run_dir else None
 
     def link(geometry, body, state):
         links.append(RemoteBody(geometry, scene.dim, inbox, loads_pub, deadline, first,
-                                surface_pub if not links else None, probe if not links else None))
+                                surface_pub if not links else None, probe if not links else None,
+                                k0=k0, schedule=schedule))
         return links[-1]
 
     run = build_run(scene, link_factory=link if scene.bodies else None)
+    saved = {}
+    if resume is not None:
+        arrays, saved = checkpoint.load(run_dir, resume, "sph")
+        checkpoint.restore_fluid(run, arrays, saved, f"{run_dir}: checkpoint of step {resume}")
+        if links:
+            links[0].wait_s = saved.get("wait_s", 0.0)
 
     def report(run, done=False, message=""):
         progress_pub.put(schemas.encode(schemas.Progress(
@@ -184,7 +205,7 @@ def _work(part) -> None:
     from sph_engine.diagnostics import monitors
     inside = inside_bodies(scene, run.bodies, scene.sph.dp)
     mon_pub = part.publisher("monitors")
-    seen = []
+    seen = [saved["monitors0"]] if saved.get("monitors0") else []
 
     def on_output(run):
         frames.put(point_cloud(run).SerializeToString(), attachment=keys.step_attachment(run.step))
@@ -208,11 +229,28 @@ def _work(part) -> None:
         part.raise_if_stopped()
         report(run)
 
-    on_step = probe_publisher(part, scene, run) if scene.probes else None
-    if on_step is not None:
-        on_step(run)  # the state at t = 0
+    probes = probe_publisher(part, scene, run) if scene.probes else None
+    if probes is not None:  # the state at t = 0, or where a resumed run starts
+        probes(run, sections=resume is None)
+
+    def save(run):
+        arrays, info = checkpoint.fluid_state(run)
+        info.update(monitors0=seen[0] if seen else None,
+                    wait_s=links[0].wait_s if links else 0.0)
+        path, size, secs = checkpoint.save(run_dir, run.step, "sph", arrays, info)
+        print(f"sph: checkpoint of step {run.step} (t = {run.t:.6g} s): {size} bytes in "
+              f"{secs:.3f} s", flush=True)
+
+    def on_step(run):
+        if probes is not None:
+            probes(run)
+        if schedule is not None and schedule.due(run.step):
+            save(run)
+            schedule.taken()
+
     advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
-            progress=progress, on_step=on_step)
+            progress=progress, on_step=on_step if probes is not None or schedule is not None else None,
+            next_output=saved.get("next_output"))
     text = summary(run)
     if len(seen) == 2:
         text += "\n" + monitor_line(seen[0], seen[1])

@@ -1,12 +1,13 @@
 """Reading run logs (MCAP): messages decoded with the schemas embedded in the file, metadata,
 and the scene the run used. A log cut short by a crash (no footer) is read front to back up to
-its torn end."""
+its torn end. A resumed run's segments (run.mcap, run.resume1.mcap, ...) read as one log, given
+the run folder or any of them."""
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from ..cosim.logfile import _Scan
+from ..cosim.logfile import scan_log, segments_of
 
 
 class LogError(ValueError):
@@ -15,8 +16,16 @@ class LogError(ValueError):
 
 def _check(path) -> Path:
     p = Path(path)
+    if p.is_dir():
+        segs = segments_of(p)
+        if not segs:
+            raise LogError(f"{p}: a folder with no run.mcap in it")
+        p = segs[0]
     if not p.is_file():
         raise LogError(f"{p}: no such log file")
+    with open(p, "rb") as f:
+        if not f.read(8).startswith(b"\x89MCAP"):
+            raise LogError(f"{p}: not an MCAP file")
     return p
 
 
@@ -24,26 +33,20 @@ def records(path, topics=None):
     """Every message of the log in file order (which is step order for each channel). Returns
     (records, complete): complete is False for a torn file, whose records are every complete
     message before the cut."""
-    p = _check(path)
-    with open(p, "rb") as f:
-        if not f.read(8).startswith(b"\x89MCAP"):
-            raise LogError(f"{p}: not an MCAP file")
-    scan = _Scan(p, topics)
-    return scan.records, scan.complete
+    _check(path)
+    sc = scan_log(path, topics)
+    return sc.records, sc.complete
 
 
-def scan(path, topics=None) -> _Scan:
+def scan(path, topics=None):
     """The whole pass (records, metadata, channels, whether the file is complete and why not)."""
-    p = _check(path)
-    with open(p, "rb") as f:
-        if not f.read(8).startswith(b"\x89MCAP"):
-            raise LogError(f"{p}: not an MCAP file")
-    return _Scan(p, topics)
+    _check(path)
+    return scan_log(path, topics)
 
 
 def metadata(path) -> dict:
-    p = _check(path)
-    return _Scan(p, want_messages=False).metadata
+    _check(path)
+    return scan_log(path, want_messages=False).metadata
 
 
 def last_step(recs):

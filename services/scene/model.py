@@ -14,6 +14,7 @@ turns them back into TOML. Built-in scenes live in `services/scene/scenes/*.toml
     [probes]    every; [[probes.pressure]] name, position, body, offset; [[probes.gauge]] name,
                 position; [[probes.section]] name, body, axis, min, max
     [time]      end, output_every
+    [checkpoint] every_steps, every_minutes (co-simulation runs; `ditch resume` continues one)
 """
 import math
 from dataclasses import dataclass
@@ -131,6 +132,18 @@ class TimeConfig:
 
 
 @dataclass(frozen=True)
+class CheckpointConfig:
+    """When the stack saves every service's state (services/assemble/checkpoint.py): every N
+    steps, and/or every M minutes of wall time; 0 turns either off. Checkpoints are taken only
+    by co-simulation runs (`ditch run`), which `ditch resume RUN_DIR` continues."""
+    every_steps: int = 0
+    every_minutes: float = 10.0
+
+    def __bool__(self) -> bool:
+        return self.every_steps > 0 or self.every_minutes > 0
+
+
+@dataclass(frozen=True)
 class RotorConfig:
     """A rotor acting on the (first) body: a model (built-in name, entry-point name or
     module:Class), its parameters, and the hub offset from the CG in body axes [m]."""
@@ -157,6 +170,7 @@ class Scene:
     bodies: tuple = ()
     rotor: Optional["RotorConfig"] = None
     probes: Probes = Probes()
+    checkpoint: CheckpointConfig = CheckpointConfig()
 
     @property
     def dim(self) -> int:

@@ -15,7 +15,7 @@ from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION
 from sph_engine.particles import FILLS
 from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
 
-from .model import (DOFS, LATTICES, BodyConfig, Boundary, FluidBlock, Gauge, PressureProbe,
+from .model import (DOFS, LATTICES, BodyConfig, Boundary, CheckpointConfig, FluidBlock, Gauge, PressureProbe,
                     Probes, RotorConfig, Scene, SceneError, Section, TimeConfig)
 
 BYTES_PER_PARTICLE = {2: 260, 3: 330}  # measured peak of the solver's arrays, with headroom
@@ -37,7 +37,7 @@ _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_mi
              "end", "output_every", "nu"}
 _NON_NEGATIVE = {"delta", "alpha", "xsph"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
-             "domain_top", "body", "rotor", "probes"}
+             "domain_top", "body", "rotor", "probes", "checkpoint"}
 
 
 def _err(src, path, msg):
@@ -178,9 +178,28 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
                   description=_scalar(src, "description", data.get("description", ""), str),
                   tank_size=size, fluid=tuple(fluid), boundary=boundary, sph=opts,
                   time=time_cfg, domain_top=domain_top, source=src, bodies=bodies, rotor=rotor)
-    scene = dataclasses.replace(scene, probes=_parse_probes(src, data.get("probes"), scene))
+    scene = dataclasses.replace(scene, probes=_parse_probes(src, data.get("probes"), scene),
+                                checkpoint=_parse_checkpoint(src, data.get("checkpoint")))
     check_memory(scene)
     return scene
+
+
+def _parse_checkpoint(src, table) -> CheckpointConfig:
+    """[checkpoint]: every_steps (whole number >= 0), every_minutes (>= 0); 0 turns one off."""
+    if table is None:
+        return CheckpointConfig()
+    if not isinstance(table, dict):
+        raise _err(src, "checkpoint", "expected a table ([checkpoint])")
+    _check_keys(src, "checkpoint", table, {"every_steps", "every_minutes"})
+    steps = table.get("every_steps", CheckpointConfig.every_steps)
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise _err(src, "checkpoint.every_steps",
+                   f"expected a whole number of steps >= 0 (0: off), got {steps!r}")
+    minutes = _scalar(src, "checkpoint.every_minutes",
+                      table.get("every_minutes", CheckpointConfig.every_minutes), float)
+    if minutes < 0:
+        raise _err(src, "checkpoint.every_minutes", f"must be >= 0 (0: off), got {minutes!r}")
+    return CheckpointConfig(every_steps=steps, every_minutes=minutes)
 
 
 def _probe_list(src, path, value):

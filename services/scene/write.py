@@ -27,6 +27,8 @@ def scene_to_dict(scene: Scene) -> dict:
         out["rotor"] = {"model": scene.rotor.model, "hub": list(scene.rotor.hub)} | scene.rotor.param_dict
     if scene.bodies:
         out["body"] = [body_dict(b) for b in scene.bodies]
+    if scene.checkpoint != type(scene.checkpoint)():
+        out["checkpoint"] = dataclasses.asdict(scene.checkpoint)
     if scene.probes:
         pr = scene.probes
         out["probes"] = {"every": pr.every}
