@@ -101,7 +101,7 @@ def test_a_stale_module_is_caught(gen, tmp_path, monkeypatch, capsys):
     """The comparison above can fail: a field added to the .proto changes protoc's output, and
     --check reports the committed module as stale."""
     proto = tmp_path / "ditch_v1.proto"
-    proto.write_text(gen.PROTO.read_text().replace("double dt = 6;", "double dt = 6;\n  uint32 probe = 7;"))
+    proto.write_text(gen.PROTO.read_text().replace("double dt = 6;", "double dt = 6;\n  uint32 probe = 99;"))
     committed = gen.generate()
     monkeypatch.setattr(gen, "PROTO", proto)
     assert gen.generate() != committed

@@ -14,8 +14,10 @@ On disk, under the run folder:
 
 Each file is written to a temporary name, flushed to disk and renamed into place, so a file
 that exists is whole. The launcher (`commit`) writes latest.json once every service's file of a
-step is there and only then removes the older sets: the previous checkpoint stays until the
-new one is complete. `ditch resume RUN_DIR` continues from the newest complete set.
+step is there and the recorder has flushed the log past that step, and only then removes the
+older sets: the previous checkpoint stays until the new one is complete and covered by the log.
+`ditch resume RUN_DIR` continues from the set latest.json names, so the resumed segment
+follows on from the old log without a hole.
 """
 import json
 import os
@@ -82,8 +84,8 @@ def load(run_dir, step: int, component: str) -> tuple:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files if k != "__info__"}
             info = json.loads(str(z["__info__"]), object_hook=_decode)
-    except (OSError, ValueError, KeyError) as e:
-        raise CheckpointError(f"{path}: not a readable checkpoint ({e})") from None
+    except Exception as e:  # missing, cut short (a bad zip), not ours
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
     if info.get("step") != step:
         raise CheckpointError(f"{path}: holds step {info.get('step')}, expected {step}")
     return arrays, info
@@ -103,16 +105,12 @@ def complete_steps(run_dir, components) -> list:
     return out
 
 
-def latest(run_dir, components):
-    """The newest complete checkpoint's step, or None."""
-    steps = complete_steps(run_dir, components)
-    return steps[-1] if steps else None
-
-
-def commit(run_dir, components, known=None):
-    """Record the newest complete set in latest.json and remove the older sets (never the
-    newest complete one, nor a newer one still being written). Returns its step or None."""
-    k = latest(run_dir, components)
+def commit(run_dir, components, known=None, upto=None):
+    """Record the newest complete set at a step <= upto (None: any) in latest.json and remove
+    the older sets (never that one, nor a newer one still being written or not yet covered by
+    the log). Returns its step, or `known` when there is none newer."""
+    steps = [k for k in complete_steps(run_dir, components) if upto is None or k <= upto]
+    k = steps[-1] if steps else None
     if k is None or k == known:
         return known
     _, info = load(run_dir, k, "sph")
@@ -127,6 +125,16 @@ def commit(run_dir, components, known=None):
         if older:
             shutil.rmtree(d, ignore_errors=True)
     return k
+
+
+def committed(run_dir, components):
+    """The step latest.json names, if its set is complete, else None (what resume uses: the
+    newest checkpoint the log covers)."""
+    try:
+        k = int(json.loads((Path(run_dir) / FOLDER / LATEST).read_text())["step"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return k if k in complete_steps(run_dir, components) else None
 
 
 class Schedule:

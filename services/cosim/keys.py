@@ -30,6 +30,7 @@ TOPICS = {
     ("sph", "section_loads"): schemas.SectionLoads,
     ("body", "accelerometers"): schemas.Accelerometers,
     ("launcher", "control"): schemas.RunControl,
+    ("recorder", "flushed"): schemas.Progress,   # the newest step on disk (not recorded)
 }
 
 

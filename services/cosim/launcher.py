@@ -62,11 +62,12 @@ def resume_plan(run_dir) -> Resume:
                                              f"`ditch run` (or one from before resume existed)")
     info = json.loads((run_dir / RUN_FILE).read_text())
     comps = [c for c in info["components"] if c != "recorder"]
-    k = checkpoint.latest(run_dir, comps)
+    k = checkpoint.committed(run_dir, comps)
     if k is None:
         raise checkpoint.CheckpointError(
-            f"{run_dir}: no complete checkpoint (every one of {', '.join(comps)} saves one; set "
-            f"checkpoint.every_steps or checkpoint.every_minutes in the scene)")
+            f"{run_dir}: no complete checkpoint that the log covers (every one of "
+            f"{', '.join(comps)} saves one; set checkpoint.every_steps or "
+            f"checkpoint.every_minutes in the scene)")
     _, sph = checkpoint.load(run_dir, k, "sph")
     segments = log_segments(run_dir)
     return Resume(run_dir, k, float(sph["t"]), f"run.resume{len(segments)}.mcap",
@@ -109,6 +110,7 @@ class Monitor:
         self.activity = time.monotonic()
         self.progress = None
         self.final_state = None
+        self.flushed = -1   # the newest step the recorder has on disk
         self.lock = threading.Lock()
         ks = keys.key
         self.subs = [
@@ -118,7 +120,16 @@ class Monitor:
             session.declare_subscriber(ks(run_id, "sph", "loads"), self._step("sph", schemas.Loads)),
             session.declare_subscriber(ks(run_id, "rotor", "loads"), self._step("rotor", schemas.Loads)),
             session.declare_subscriber(ks(run_id, "sph", "progress"), self._progress),
+            session.declare_subscriber(ks(run_id, "recorder", "flushed"), self._flushed),
         ]
+
+    def _flushed(self, sample):
+        try:
+            msg = schemas.decode(schemas.Progress, bytes(sample.payload.to_bytes()))
+        except schemas.DecodeError:
+            return
+        with self.lock:
+            self.flushed = max(self.flushed, int(msg.step))
 
     def _alive(self, sample):
         comp = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -453,9 +464,15 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     saving = [c for c in comps if c != "recorder"]
     committed = [None if resume is None else resume.step]
 
-    def commit_checkpoint():
+    def commit_checkpoint(final=False):
+        """The newest complete checkpoint that the log covers: the recorder has flushed a step
+        past it, or (at the end) finished the log after a clean stop."""
+        rec = stack.procs.get("recorder", (None, None))[0]
+        clean = final and rec is not None and rec.returncode == 0
+        with mon.lock:
+            upto = None if clean else mon.flushed - 1
         try:
-            committed[0] = checkpoint.commit(run_dir, saving, committed[0])
+            committed[0] = checkpoint.commit(run_dir, saving, committed[0], upto)
         except (OSError, checkpoint.CheckpointError) as e:
             say(f"\nditch: warning: checkpoint not committed: {e}")
     t_start = time.monotonic()
@@ -521,7 +538,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         result.wall_s = time.monotonic() - t_start
         stack.kill_leftovers()
         if scene.checkpoint:
-            commit_checkpoint()
+            commit_checkpoint(final=True)
         for sub in mon.subs:
             try:
                 sub.undeclare()

@@ -107,6 +107,7 @@ class _Joined:
             self.records += [r for r in sc.records if cut is None or r.sequence < cut]
             self.channels.update({(i, k): ch for k, ch in sc.channels.items()})
         self.metadata["segments"] = str(len(parts))
+        self.resumed_at = [int(sc.metadata.get("resume.step", -1)) for sc in parts[1:]]
         self.complete, self.error, self.lost = parts[-1].complete, parts[-1].error, parts[-1].lost
 
 

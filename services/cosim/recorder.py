@@ -77,6 +77,11 @@ def main(config: dict) -> int:
     log = McapLog(config["log"], config.get("metadata", {}))
     epoch = int(config.get("epoch_ns", time.time_ns()))
     bad = []
+    # after each flush: the newest step on disk, so the launcher commits only checkpoints the
+    # log covers (a resume must not leave a hole between the segments)
+    flushed = part.publisher("flushed")
+    newest = [-1]
+    own = keys.key(part.run_id, "recorder", "flushed")
 
     def drain(timeout):
         try:
@@ -84,7 +89,7 @@ def main(config: dict) -> int:
         except queue.Empty:
             return False
         cls = keys.message_class(k)
-        if cls is None:
+        if cls is None or k == own:
             return True
         try:
             msg = schemas.decode(cls, data, k)
@@ -93,6 +98,7 @@ def main(config: dict) -> int:
             return True
         lt, seq = _times(msg, epoch, step)
         log.write(k, data, lt, seq, cls)
+        newest[0] = max(newest[0], seq)
         return True
 
     try:
@@ -102,6 +108,7 @@ def main(config: dict) -> int:
             drain(0.1)
             if time.monotonic() - last_flush >= FLUSH_EVERY_S:
                 log.flush()
+                flushed.put(schemas.encode(schemas.Progress(step=max(newest[0], 0))))
                 last_flush = time.monotonic()
         # grace for messages still in flight, then everything queued
         end = time.monotonic() + 0.5

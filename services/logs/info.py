@@ -18,6 +18,10 @@ def info(path) -> str:
     scene = meta.get("scene", "")
     name = next((l.split("=", 1)[1].strip().strip('"') for l in scene.splitlines() if l.startswith("name")), "?")
     lines.append(f"scene     {name}")
+    segs = getattr(sc, "segments", None)
+    if segs:  # a resumed run: its files, read as one log
+        lines.append(f"segments  {len(segs)} ({', '.join(p.path.name for p in segs)}; resumed at "
+                     f"step {', '.join(str(k) for k in sc.resumed_at)})")
     steps = by_topic(recs, "/body/state")
     t = [r.msg.sim_time for r in steps] or [r.msg.sim_time for r in recs if hasattr(r.msg, "sim_time")]
     if t:
