@@ -46,13 +46,37 @@ class Spool:
 '''
 
 
+# probes of every kind, every 7 steps (so that some samples fall between checkpoints)
+PROBES = """
+[probes]
+every = 7
+[[probes.pressure]]
+name = "floor"
+position = [7.0, 2.0]
+[[probes.pressure]]
+name = "keel"
+body = 0
+position = [0.0, -5.0]
+[[probes.gauge]]
+name = "left"
+position = [5.0]
+[[probes.section]]
+name = "left half"
+body = 0
+axis = "x"
+min = -5.0
+max = 0.0
+"""
+
+
 @pytest.fixture
 def spool_scene(tmp_path):
     (tmp_path / "spool_rotor.py").write_text(SPOOL)
     src = (ROOT / "services" / "scene" / "scenes" / "floating-cube-2d.toml").read_text()
     f = tmp_path / "spool.toml"
     f.write_text(src.replace('name = "floating-cube-2d"', 'name = "spool"')
-                 + '\n[rotor]\nmodel = "spool_rotor:Spool"\n\n[checkpoint]\nevery_steps = 100\n')
+                 + '\n[rotor]\nmodel = "spool_rotor:Spool"\n\n[checkpoint]\nevery_steps = 100\n'
+                 + PROBES)
     return f
 
 
@@ -63,7 +87,8 @@ def _env(tmp_path):
 def _step_channels(run_dir):
     recs, _ = records(run_dir)
     out = {}
-    for suffix in ("/body/state", "/sph/loads", "/rotor/loads", "/sph/monitors", "/sph/particles"):
+    for suffix in ("/body/state", "/sph/loads", "/rotor/loads", "/sph/monitors", "/sph/particles",
+                   "/sph/pressure_probes", "/sph/wave_gauges", "/sph/section_loads"):
         rs = [r for r in recs if r.topic.endswith(suffix)]
         out[suffix] = ([r.sequence for r in rs], [r.msg for r in rs])
     return out
@@ -122,6 +147,7 @@ def test_kill_9_of_every_process_then_resume_equals_the_run_never_interrupted(tm
     b = _step_channels(run_dir)
     for suffix, (seq_a, msgs_a) in a.items():
         seq_b, msgs_b = b[suffix]
+        assert seq_a, f"{suffix}: no messages"
         assert seq_a == seq_b, suffix  # every step once, in order, across the segments
         bad = [s for s, x, y in zip(seq_a, msgs_a, msgs_b) if not _same(x, y)]
         assert not bad, f"{suffix}: differs at steps {bad[:5]}"

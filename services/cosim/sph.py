@@ -124,7 +124,6 @@ def probe_publisher(part, scene, run):
     """on_step callback: the scene's probes every probes.every steps, each kind on its topic.
     on_step(run, sections=False) leaves out the section loads (a resumed run's first sample:
     the log has those loads already)."""
-    import dataclasses
     from ..assemble.probes import ProbeSampler
     sampler = ProbeSampler(scene, run)
     pubs = {}
@@ -134,7 +133,7 @@ def probe_publisher(part, scene, run):
             return
         sample = sampler.sample(run)
         if not sections:
-            sample = dataclasses.replace(sample, loads_step=-1)
+            sample = sample._replace(loads_step=-1)
         for topic, msg in probe_messages(sample, sampler, scene.dim):
             if topic not in pubs:
                 pubs[topic] = part.publisher(topic)
