@@ -60,12 +60,19 @@ def load_mesh(path, units: str = "m", name: str = "", repair: bool = False):
     p = Path(path)
     if not p.is_file():
         raise MeshError(f"{name}: no such mesh file")
-    try:
-        mesh = trimesh.load(p, force="mesh")
+    try:  # unprocessed first: trimesh's processing would quietly drop non-finite vertices
+        raw = trimesh.load(p, force="mesh", process=False)
     except Exception as e:
         raise MeshError(f"{name}: not a readable mesh: {e}") from None
-    if len(mesh.faces) == 0:
+    if len(getattr(raw, "faces", ())) == 0:
         raise MeshError(f"{name}: the mesh has no triangles")
+    bad = ~np.all(np.isfinite(raw.vertices), axis=1)
+    if bad.any():
+        raise MeshError(f"{name}: {int(bad.sum())} vertex(es) with a coordinate that is not a "
+                        f"finite number (NaN or infinity), first {int(np.flatnonzero(bad)[0])}")
+    mesh = trimesh.Trimesh(vertices=raw.vertices, faces=raw.faces, process=True)
+    if len(mesh.faces) == 0:
+        raise MeshError(f"{name}: every triangle is degenerate (no area)")
     repaired = []
     if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
@@ -86,6 +93,10 @@ def load_mesh(path, units: str = "m", name: str = "", repair: bool = False):
         repaired.append(f"filled {holes} {'flat ' if planar else ''}hole(s) "
                         f"({added:.4g} m^2 of surface added in file units, "
                         f"{100 * added / max(float(mesh.area), 1e-300):.2g} % of it)")
+    extent = float(np.ptp(mesh.vertices, axis=0).max())
+    if not abs(mesh.volume) > 1e-9 * extent ** 3:
+        raise MeshError(f"{name}: the mesh encloses no volume ({mesh.volume:.3g} in file units, "
+                        f"extent {extent:.3g}): flat or degenerate")
     if mesh.volume < 0:
         mesh.invert()
         repaired.append("flipped inward-facing normals")
