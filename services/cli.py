@@ -69,7 +69,8 @@ def _cmd_run(args) -> int:
         return 0
     from .cosim.launcher import components_of, launch
     print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
-    res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline, router=args.router or "")
+    res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline,
+                 router=args.router or "", tls=args.tls)
     return _report(res)
 
 
@@ -252,6 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="abort when a step takes longer than this [s] (default 10)")
     run.add_argument("--router", help="connect every service to this Zenoh router endpoint, "
                                       "e.g. tcp/10.0.0.5:7447, instead of the launcher's own")
+    run.add_argument("--tls", action="store_true",
+                     help="every link of the run mutual TLS with certificates made for the run "
+                          "(beside the per-service passwords and access control it always has)")
     run.set_defaults(func=_cmd_run)
     res = sub.add_parser("resume", help="continue a run from its newest checkpoint "
                                         "(after a crash, a kill or a stop)")

@@ -14,28 +14,69 @@ from services.logs.read import records
 RUN = "rtest"
 
 
-def _client(endpoint, user=None, password=None):
+def _client(endpoint, user=None, password=None, tls=None):
     c = transport.config(connect=[endpoint], mode="client",
-                         auth={"user": user, "password": password} if user else None)
+                         auth={"user": user, "password": password} if user else None, tls=tls)
     c.insert_json5("connect/timeout_ms", "2000")
     c.insert_json5("connect/exit_on_failure", "true")
     return zenoh.open(c)
 
 
-@pytest.fixture
-def router():
+def _router(certs=None):
     creds = auth.credentials(["sph", "body", "recorder"])
     port = transport.free_port()
-    conf = transport.config(listen=[transport.endpoint(port)], mode="router")
-    forget = auth.secure_router(conf, RUN, creds)
+    conf = transport.config(listen=[transport.endpoint(port, tls=bool(certs))], mode="router")
+    forget = auth.secure_router(conf, RUN, creds, certs)
     session = zenoh.open(conf)
     forget()
     heard = []
     sub = session.declare_subscriber(keys.run_keys(RUN),
                                      lambda s: heard.append((str(s.key_expr), s.payload.to_bytes())))
-    yield transport.endpoint(port), creds, heard
+    return session, sub, transport.endpoint(port, tls=bool(certs)), creds, heard
+
+
+@pytest.fixture
+def router():
+    session, sub, endpoint, creds, heard = _router()
+    yield endpoint, creds, heard
     sub.undeclare()
     session.close()
+
+
+@pytest.fixture
+def tls_router():
+    certs = auth.pki(["sph", "body", "recorder"])
+    session, sub, endpoint, creds, heard = _router(certs)
+    yield endpoint, creds, heard, certs
+    sub.undeclare()
+    session.close()
+
+
+def test_over_tls_a_password_without_the_runs_certificate_is_refused(tls_router):
+    endpoint, creds, heard, certs = tls_router
+    pw = creds["sph"]["password"]
+    with pytest.raises(zenoh.ZError):  # trusts the CA but shows no certificate
+        _client(endpoint, "sph", pw, tls={"root_ca_certificate_base64": auth._b64(certs["ca"])})
+    other = auth.pki(["sph"])  # a certificate, but of another CA
+    with pytest.raises(zenoh.ZError):
+        _client(endpoint, "sph", pw, tls=auth.tls_client(certs["ca"], *other["sph"]))
+    with pytest.raises(zenoh.ZError):  # the right certificate, a wrong password
+        _client(endpoint, "sph", pw + "x", tls=auth.tls_client(certs["ca"], *certs["sph"]))
+    # the right certificate and password join, and publish on their own keys
+    sph = _client(endpoint, "sph", pw, tls=auth.tls_client(certs["ca"], *certs["sph"]))
+    # body's certificate with sph's password: in, but it is no subject of the run (a subject
+    # is the user name and the certificate's common name both), so it may publish nothing
+    mixed = _client(endpoint, "sph", pw, tls=auth.tls_client(certs["ca"], *certs["body"]))
+    try:
+        time.sleep(0.3)
+        sph.put(keys.key(RUN, "sph", "loads"), b"sph's own")
+        mixed.put(keys.key(RUN, "sph", "progress"), b"forged")
+        _settle(lambda: len(heard) >= 1)
+        time.sleep(0.3)
+        assert heard == [(keys.key(RUN, "sph", "loads"), b"sph's own")]
+    finally:
+        sph.close()
+        mixed.close()
 
 
 def _settle(pred, timeout=3.0):
@@ -81,20 +122,22 @@ def test_a_member_publishes_only_on_its_own_keys(router):
             s.close()
 
 
-def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path):
+@pytest.mark.parametrize("tls", [False, True])
+def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path, tls):
     """The real launcher: a stranger who has the endpoint and the run id (router.json says both)
     cannot join to publish a forged end or read a message; the run finishes unharmed."""
     box = {}
     th = threading.Thread(target=lambda: box.update(res=launch(
         "floating-cube-2d", {"sph.dp": 1.0, "time.end": 1.0}, out_dir=str(tmp_path),
-        quiet=True)))
+        quiet=True, tls=tls)))
     th.start()
     try:
         t0 = time.monotonic()
         while time.monotonic() - t0 < 60 and not list(tmp_path.glob("*/router.json")):
             time.sleep(0.1)
         info = json.loads(next(tmp_path.glob("*/router.json")).read_text())
-        assert info["authenticated"] and info["endpoint"].startswith("tcp/127.0.0.1:")
+        assert info["authenticated"] and info["tls"] == tls
+        assert info["endpoint"].startswith(("tls" if tls else "tcp") + "/127.0.0.1:")
         refused = 0
         for user in (None, "sph", "launcher"):
             try:

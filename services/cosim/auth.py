@@ -15,9 +15,19 @@ read in /proc/<pid>/cmdline), and opens its router with
     subscribe to the run's keys and receives them. So the body cannot forge fluid loads, nor
     the rotor a stop of the run: each service accepts a key only from the component owning it.
 
+With `ditch run --tls` every link is also TLS with mutual authentication: the launcher makes a
+certificate authority for the run, a certificate for its router and one per service (common
+name = the component), all in memory; each service gets the CA and its own key and certificate
+through stdin, the same way as its password (Zenoh takes them base64-encoded in its config, so
+no key file exists). Access control then binds each subject to its user name and its
+certificate's common name both. A link without a certificate of the run's CA is refused in the
+TLS handshake, before Zenoh's own.
+
 Across hosts (`ditch run --router`) the services join the user's router, whose security is that
 router's own configuration (TLS and usrpwd are configured there, not by us).
 """
+import base64
+import datetime
 import json
 import os
 import secrets
@@ -34,7 +44,67 @@ def credentials(components) -> dict:
             for c in [LAUNCHER, *components]}
 
 
-def access_control(run_id: str, components) -> dict:
+def pki(components) -> dict:
+    """A run's certificates: {"ca": PEM, "router": (key PEM, cert PEM), component: (key, cert)}.
+    ECDSA P-256, valid from five minutes ago for seven days; the router's names localhost and
+    127.0.0.1, each service's is a client certificate with its component as common name."""
+    import ipaddress
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+    now = datetime.datetime.now(datetime.timezone.utc)
+
+    def name(cn):
+        return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])
+
+    def builder(subject, key):
+        return (x509.CertificateBuilder().subject_name(subject).issuer_name(ca_name)
+                .public_key(key.public_key()).serial_number(x509.random_serial_number())
+                .not_valid_before(now - datetime.timedelta(minutes=5))
+                .not_valid_after(now + datetime.timedelta(days=7)))
+
+    def pem(key, cert):
+        return (key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                  serialization.NoEncryption()).decode(),
+                cert.public_bytes(serialization.Encoding.PEM).decode())
+
+    ca_key, ca_name = ec.generate_private_key(ec.SECP256R1()), name("ditchsim run CA")
+    ca = (builder(ca_name, ca_key)
+          .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+          .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True,
+                                       content_commitment=False, key_encipherment=False,
+                                       data_encipherment=False, key_agreement=False,
+                                       encipher_only=False, decipher_only=False), critical=True)
+          .sign(ca_key, hashes.SHA256()))
+    out = {"ca": ca.public_bytes(serialization.Encoding.PEM).decode()}
+    for cn in [LAUNCHER, *components]:
+        key = ec.generate_private_key(ec.SECP256R1())
+        server = cn == LAUNCHER
+        alt = ([x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
+               if server else [x509.DNSName(cn)])
+        usage = ExtendedKeyUsageOID.SERVER_AUTH if server else ExtendedKeyUsageOID.CLIENT_AUTH
+        cert = (builder(name(cn), key)
+                .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+                .add_extension(x509.SubjectAlternativeName(alt), critical=False)
+                .add_extension(x509.ExtendedKeyUsage([usage]), critical=False)
+                .sign(ca_key, hashes.SHA256()))
+        out[cn] = pem(key, cert)
+    return out
+
+
+def _b64(text: str) -> str:
+    return base64.b64encode(text.encode()).decode()
+
+
+def tls_client(ca: str, key: str, cert: str) -> dict:
+    """A service's `transport/link/tls` config: trust the run's CA, present its certificate."""
+    return {"root_ca_certificate_base64": _b64(ca), "connect_private_key_base64": _b64(key),
+            "connect_certificate_base64": _b64(cert), "enable_mtls": True}
+
+
+def access_control(run_id: str, components, tls: bool = False) -> dict:
     """The router's access-control configuration for a run (Zenoh 1.x `access_control`)."""
     run = keys.run_keys(run_id)
     rules = [
@@ -58,14 +128,17 @@ def access_control(run_id: str, components) -> dict:
         policies.append({"subjects": [c],
                          "rules": ["members-listen", "members-receive", f"{c}-publishes",
                                    f"{c}-alive"]})
-    return {"enabled": True, "default_permission": "deny", "rules": rules,
-            "subjects": [{"id": c, "usernames": [c]} for c in components],
+    # with TLS a subject is the user name and the certificate's common name, both
+    subjects = [dict({"id": c, "usernames": [c]}, **({"cert_common_names": [c]} if tls else {}))
+                for c in components]
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
 
 
-def secure_router(conf, run_id: str, creds: dict):
-    """Add authentication and access control to the launcher's router config; returns a
-    function to call once the router is open (it deletes the dictionary file)."""
+def secure_router(conf, run_id: str, creds: dict, certs: dict = None):
+    """Add authentication and access control (and with certs, from `pki`, mutual TLS) to the
+    launcher's router config; returns a function to call once the router is open (it deletes
+    the dictionary file)."""
     members = [c for c in creds if c != LAUNCHER]
     folder = tempfile.mkdtemp(prefix="ditch-auth-")  # 0700: only this user
     path = os.path.join(folder, "users")
@@ -75,7 +148,12 @@ def secure_router(conf, run_id: str, creds: dict):
     me = creds[LAUNCHER]
     conf.insert_json5("transport/auth/usrpwd", json.dumps(
         {"user": me["user"], "password": me["password"], "dictionary_file": path}))
-    conf.insert_json5("access_control", json.dumps(access_control(run_id, members)))
+    conf.insert_json5("access_control", json.dumps(access_control(run_id, members, bool(certs))))
+    if certs:
+        key, cert = certs[LAUNCHER]
+        conf.insert_json5("transport/link/tls", json.dumps(
+            {"root_ca_certificate_base64": _b64(certs["ca"]), "listen_private_key_base64": _b64(key),
+             "listen_certificate_base64": _b64(cert), "enable_mtls": True}))
 
     def forget():
         try:

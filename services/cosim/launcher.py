@@ -50,6 +50,7 @@ class Resume:
     previous: str
     epoch_ns: int
     run_id: str
+    tls: bool = False
 
 
 def resume_plan(run_dir) -> Resume:
@@ -71,7 +72,8 @@ def resume_plan(run_dir) -> Resume:
     _, sph = checkpoint.load(run_dir, k, "sph")
     segments = log_segments(run_dir)
     return Resume(run_dir, k, float(sph["t"]), f"run.resume{len(segments)}.mcap",
-                  segments[-1].name if segments else "", int(info["epoch_ns"]), info["run_id"])
+                  segments[-1].name if segments else "", int(info["epoch_ns"]), info["run_id"],
+                  bool(info.get("tls", False)))
 
 
 
@@ -186,7 +188,10 @@ class Stack:
     def spawn(self, comp: str) -> None:
         cfg = dict(self.base, **self.recorder_extra) if comp == "recorder" else dict(self.base)
         if comp in self.creds:
-            cfg["auth"] = self.creds[comp]
+            mine = dict(self.creds[comp])
+            if "tls" in mine:
+                cfg["tls"] = mine.pop("tls")
+            cfg["auth"] = mine
         errf = open(self.run_dir / f"{comp}.log", "a")  # a resumed run adds to them
         # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
         # a small machine that spin starves the body process the SPH is waiting for
@@ -216,7 +221,7 @@ class Stack:
         (self.run_dir / "router.json").write_text(json.dumps(
             {"run_id": self.base["run_id"],
              "endpoint": self.base["connect"] or self.base["router"],
-             "authenticated": bool(self.creds)}))
+             "authenticated": bool(self.creds), "tls": self.base["connect"].startswith("tls/")}))
 
     def tail(self, comp: str, n: int = 5) -> str:
         try:
@@ -400,23 +405,32 @@ def run_metadata(scene: Scene, run_id: str) -> dict:
             **{f"version.{k}": v for k, v in versions().items()}}
 
 
-def router_config(router: str, run_id: str = "", creds: dict = None):
+def router_config(router: str, run_id: str = "", creds: dict = None, certs: dict = None):
     """(zenoh config of the launcher, endpoint the services connect to, cleanup after opening):
     the launcher hosts a router on a free loopback port, authenticated and access-controlled
-    when creds are given (services/cosim/auth.py), or joins the user's router."""
+    when creds are given, over mutual TLS with certs (services/cosim/auth.py), or joins the
+    user's router."""
     if router:
         return transport.config(router=router), router, lambda: None
     port = transport.free_port()
-    conf = transport.config(listen=[transport.endpoint(port)], mode="router")
-    forget = auth.secure_router(conf, run_id, creds) if creds else (lambda: None)
-    return conf, transport.endpoint(port), forget
+    where = transport.endpoint(port, tls=bool(certs))
+    conf = transport.config(listen=[where], mode="router")
+    forget = auth.secure_router(conf, run_id, creds, certs) if creds else (lambda: None)
+    return conf, where, forget
 
 
 def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: float = 10.0,
            first_step_timeout_s: float = 300.0, router: str = "", stream=None,
-           quiet: bool = False, resume: "Resume" = None) -> RunResult:
+           quiet: bool = False, resume: "Resume" = None, tls: bool = False) -> RunResult:
     """Run a scene as co-simulation processes; returns when the run has ended either way.
-    resume: continue a run from its checkpoint instead (`resume_plan`)."""
+    resume: continue a run from its checkpoint instead (`resume_plan`; it keeps the run's tls).
+    tls: every link mutual TLS with certificates made for this run (services/cosim/auth.py)."""
+    if resume is not None:
+        tls = resume.tls
+    if tls and router:
+        from ..scene import SceneError
+        raise SceneError("run: --tls secures the launcher's own router; with --router the "
+                         "services join yours as it is configured (TLS is set up there)")
     overrides = overrides or {}
     scene = load_scene(scene_name, overrides)  # a bad scene is refused before any process
     comps = components_of(scene)
@@ -437,14 +451,16 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     if resume is None:  # what `ditch resume` needs: the resolved scene, the log's clock
         (run_dir / SCENE_FILE).write_text(to_toml(scene_to_dict(scene)))
         (run_dir / RUN_FILE).write_text(json.dumps({"scene": scene.name, "run_id": run_id,
-                                                    "epoch_ns": epoch_ns, "components": comps}))
+                                                    "epoch_ns": epoch_ns, "components": comps,
+                                                    "tls": tls}))
     stream = sys.stderr if stream is None else stream  # at call time: tests swap stderr
     say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=stream, flush=True))
     say(f"run {run_id}: scene {scene.name}; processes: {', '.join(comps)}; log {log}"
         + (f"; resumed at step {resume.step} (t = {resume.sim_time:.6g} s)" if resume else ""))
 
     creds = None if router else auth.credentials(comps)
-    conf, connect, forget = router_config(router, run_id, creds)
+    certs = auth.pki(comps) if tls else None
+    conf, connect, forget = router_config(router, run_id, creds, certs)
     try:
         session = zenoh.open(conf)
     finally:
@@ -460,6 +476,9 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     if resume is not None:  # the segment says what it continues (services/logs/read.py)
         meta.update({"resume.previous": resume.previous, "resume.step": resume.step,
                      "resume.sim_time": repr(resume.sim_time)})
+    if certs:  # each service's own key and certificate go with its password, through stdin
+        creds = {c: dict(v, tls=auth.tls_client(certs["ca"], *certs[c])) if c in certs else v
+                 for c, v in creds.items()}
     stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": meta}, control, creds)
     saving = [c for c in comps if c != "recorder"]
     committed = [None if resume is None else resume.step]

@@ -55,7 +55,8 @@ class Participant:
         # key, and a service's subscriptions reach it before its liveliness token does
         self.session = zenoh.open(transport.config(
             connect=[config["connect"]] if config.get("connect") else [],
-            router=config.get("router", ""), mode="client", auth=config.get("auth")))
+            router=config.get("router", ""), mode="client", auth=config.get("auth"),
+            tls=config.get("tls")))
         self.started = threading.Event()
         self.stopped = threading.Event()
         self.stop_reason = ""

@@ -16,11 +16,11 @@ def free_port() -> int:
 
 
 def config(listen=(), connect=(), router: str = "", mode: str = "peer",
-           auth: dict = None) -> zenoh.Config:
+           auth: dict = None, tls: dict = None) -> zenoh.Config:
     """listen/connect: endpoints like "tcp/127.0.0.1:7447". router: connect in client mode to a
     Zenoh router at that endpoint instead (services on several hosts). mode: "peer", "client"
     or "router". auth: {"user", "password"} to present to a router that authenticates (the
-    launcher's, services/cosim/auth.py)."""
+    launcher's, services/cosim/auth.py). tls: a `transport/link/tls` table (auth.tls_client)."""
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps("client" if router else mode))
     c.insert_json5("scouting/multicast/enabled", "false")
@@ -32,8 +32,10 @@ def config(listen=(), connect=(), router: str = "", mode: str = "peer",
     if auth:
         c.insert_json5("transport/auth/usrpwd",
                        json.dumps({"user": auth["user"], "password": auth["password"]}))
+    if tls:
+        c.insert_json5("transport/link/tls", json.dumps(tls))
     return c
 
 
-def endpoint(port: int) -> str:
-    return f"tcp/127.0.0.1:{port}"
+def endpoint(port: int, tls: bool = False) -> str:
+    return f"{'tls' if tls else 'tcp'}/127.0.0.1:{port}"
