@@ -219,3 +219,23 @@ def test_a_bad_resume_is_exit_2_naming_the_problem(tmp_path, capsys):
     assert "no complete checkpoint" in capsys.readouterr().err
     assert main(["resume", str(tmp_path)]) == 2
     assert "not the folder of a run" in capsys.readouterr().err
+
+
+def test_a_run_still_going_is_not_resumed(tmp_path, capsys):
+    import threading
+    box = {}
+    th = threading.Thread(target=lambda: box.update(res=launch(
+        "floating-cube-2d", {"sph.dp": 1.0, "time.end": 4.0, "checkpoint.every_steps": 50},
+        out_dir=str(tmp_path), quiet=True)))
+    th.start()
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 120 and not list(tmp_path.glob("*/checkpoint/latest.json")):
+            time.sleep(0.05)
+        run_dir = next(tmp_path.glob("*/checkpoint/latest.json")).parents[1]
+        assert main(["resume", str(run_dir)]) == 2
+        assert "the run is still going" in capsys.readouterr().err
+    finally:
+        th.join(300)
+    assert box["res"].ok
+    assert not (run_dir / "run.resume1.mcap").exists()

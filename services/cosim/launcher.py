@@ -53,6 +53,18 @@ class Resume:
     tls: bool = False
 
 
+def _is_our_service(pid) -> bool:
+    """A live (not zombie) process of one of our services with that pid."""
+    try:
+        with open(f"/proc/{int(pid)}/cmdline", "rb") as f:
+            cmd = f.read()
+        with open(f"/proc/{int(pid)}/stat") as f:
+            state = f.read().rsplit(")", 1)[-1].split()[0]
+    except (OSError, ValueError, IndexError):
+        return False
+    return b"services.cosim.worker" in cmd and state != "Z"
+
+
 def resume_plan(run_dir) -> Resume:
     """How to continue the run in run_dir from its newest complete checkpoint; raises
     checkpoint.CheckpointError saying what is missing."""
@@ -62,6 +74,14 @@ def resume_plan(run_dir) -> Resume:
             raise checkpoint.CheckpointError(f"{run_dir}: no {f}: not the folder of a run by "
                                              f"`ditch run` (or one from before resume existed)")
     info = json.loads((run_dir / RUN_FILE).read_text())
+    try:
+        pids = json.loads((run_dir / "pids.json").read_text())
+    except (OSError, ValueError):
+        pids = {}
+    live = [f"{c} (pid {p})" for c, p in pids.items() if _is_our_service(p)]
+    if live:
+        raise checkpoint.CheckpointError(f"{run_dir}: the run is still going: {', '.join(live)}; "
+                                         f"stop it first (Ctrl-C or kill its launcher)")
     comps = [c for c in info["components"] if c != "recorder"]
     k = checkpoint.committed(run_dir, comps)
     if k is None:
