@@ -108,6 +108,8 @@ def _report(res) -> int:
         print(f"log (readable up to the failure): {res.log}", file=sys.stderr)
         return 3 if res.unstable else 4
     print(res.message)
+    if res.frames:
+        print(f"frames      {res.frames[1]} particle frames in the log of {res.frames[0]} asked for")
     if res.final_state is not None:
         s = res.final_state
         print(f"body        step {s.step}, t = {s.sim_time:.4f} s, x = "

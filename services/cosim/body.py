@@ -12,6 +12,7 @@ from ..assemble import checkpoint
 from ..assemble.bodies import accelerometer_points, kinematics_of, rigid_body_of
 from ..assemble.link import angular_velocity_world, body_loads, gravity_3d
 from . import keys
+from .bulk import FrameQueue
 from .participant import serve
 
 
@@ -108,7 +109,7 @@ def _work(part) -> None:
         state = kin.initial()
     g3 = gravity_3d(scene.sph.gravity, scene.dim)
     pub = part.publisher("state")
-    frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame"))
+    frames = FrameQueue(keys.bulk_publisher(part.session, keys.key(part.run_id, "body", "frame")))
     scene_pub = keys.once_publisher(part.session, keys.key(part.run_id, "body", "scene"))
     sph_in = part.inbox("sph", "loads")
     rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
@@ -136,8 +137,7 @@ def _work(part) -> None:
             acc_pub.put(schemas.encode(schemas.Accelerometers(
                 step=k, sim_time=t, names=names, acceleration=[schemas.vec3(v) for v in a])))
         if t >= next_frame:
-            frames.put(frame_message(t, state).SerializeToString(),
-                       attachment=keys.step_attachment(k))
+            frames.put(frame_message(t, state).SerializeToString(), keys.step_attachment(k))
             next_frame += scene.time.output_every
         loads = sph_in.take(k, first if k == 0 else deadline)
         f, m = schemas.as_array(loads.force), schemas.as_array(loads.moment)

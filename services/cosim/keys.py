@@ -1,8 +1,8 @@
 """Key expressions and QoS of the co-simulation, in one place.
 
 Keys: ditch/<run_id>/<component>/<topic>. Step messages are RELIABLE + BLOCK at high priority,
-express (no batching); bulk particle frames go on their own key at low priority with DROP, so
-they can never stall a step. The body's shape (a foxglove.SceneUpdate) goes once, reliably, on
+express (no batching); bulk particle frames go on their own key at background priority, BLOCK
+too (lossless), from a thread of their own (services/cosim/bulk.py), so they never stall a step. The body's shape (a foxglove.SceneUpdate) goes once, reliably, on
 ditch/<run>/body/scene.
 
 Foxglove messages carry no step, so their publishers attach it (`step_attachment`): the recorder
@@ -102,6 +102,8 @@ def once_publisher(session: "zenoh.Session", k: str):
 
 
 def bulk_publisher(session: "zenoh.Session", k: str):
-    """A publisher for particle frames: low priority, dropped under congestion."""
+    """A publisher for particle frames: background priority, reliable and lossless (BLOCK);
+    put it behind a bulk.FrameQueue so that its waits fall on the queue's thread."""
     return session.declare_publisher(
-        k, congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.BACKGROUND)
+        k, congestion_control=zenoh.CongestionControl.BLOCK, priority=zenoh.Priority.BACKGROUND,
+        reliability=zenoh.Reliability.RELIABLE)

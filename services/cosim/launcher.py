@@ -112,6 +112,7 @@ class RunResult:
     progress: dict = field(default_factory=dict)
     final_state: object = None
     interrupted: int = 0      # 130 (SIGINT) or 143 (SIGTERM) when a signal stopped the run
+    frames: tuple = ()        # (particle frames asked for, in the log) of a finished run
 
 
 def components_of(scene: Scene) -> list:
@@ -334,6 +335,17 @@ def check_log(stack: "Stack", log: Path, last_step: int) -> str:
     return ""
 
 
+def frames_in_log(log: Path) -> int:
+    """Particle frames a complete log holds: from the counts its recorder wrote, or for a
+    resumed run's folder, counted over its segments joined."""
+    from .logfile import _Scan, scan_log
+    if log.is_dir():
+        return len(scan_log(log, topics=["/sph/particles"]).records)
+    sc = _Scan(log, want_messages=False)
+    return sum(int(v) for k, v in sc.metadata.items()
+               if k.startswith(keys.PREFIX) and k.endswith("/sph/particles"))
+
+
 class RunFailed(Exception):
     """A service failed: `component` names it, the message says how."""
 
@@ -544,6 +556,12 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
             return result
         result.ok = True
         result.message = prog.message if prog else ""
+        if prog is not None and prog.frames:  # every frame asked for is in the log?
+            logged = frames_in_log(log if resume is None else run_dir)
+            result.frames = (int(prog.frames), logged)
+            if logged < prog.frames:
+                result.message += (f"\nWARNING     {prog.frames - logged} of {prog.frames} particle "
+                                   f"frames asked for are not in the log")
         result.progress = {"steps": prog.step, "sim_time": prog.sim_time, "wall_s": prog.wall_s,
                            "particles": prog.particles} if prog else {}
         return result

@@ -29,6 +29,7 @@ class _Scan:
         from mcap.stream_reader import StreamReader
         self.path, self.records, self.metadata = path, [], {}
         self.complete, self.error, self.channels = False, None, {}
+        self.counts = {}  # topic -> messages in the file (all topics, decoded or not)
         schemas, decoders = {}, {}
         factory = DecoderFactory()
         with open(path, "rb") as f:
@@ -45,6 +46,8 @@ class _Scan:
                             decoders[rec.id] = (schema, None)
                     elif isinstance(rec, Message) and want_messages:
                         ch = self.channels.get(rec.channel_id)
+                        if ch is not None:
+                            self.counts[ch.topic] = self.counts.get(ch.topic, 0) + 1
                         if ch is None or (topics is not None and not any(t in ch.topic for t in topics)):
                             continue
                         schema, decode = decoders.get(rec.channel_id, (None, None))

@@ -60,6 +60,9 @@ class McapLog:
         self.f.flush()
 
     def close(self):
+        # what was written, per channel: a reader compares it with what was asked for (the
+        # particle frames: Progress.frames)
+        self.w.add_metadata("recorded", {k: str(n) for k, n in self.counts.items()})
         self.w.finish()
         self.f.close()
 

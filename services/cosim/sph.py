@@ -18,6 +18,7 @@ from ..assemble.link import hub_probe, pose_from, wrench_to_3d
 from ..assemble.rotor import rotor_probe
 from ..assemble.run import build_run
 from . import keys
+from .bulk import FrameQueue
 from .participant import serve
 
 
@@ -159,7 +160,7 @@ def _report_error(part, e) -> None:
 def _work(part) -> None:
     scene = part.scene()
     progress_pub = part.publisher("progress")
-    frames = keys.bulk_publisher(part.session, keys.key(part.run_id, "sph", "particles"))
+    frames = FrameQueue(keys.bulk_publisher(part.session, keys.key(part.run_id, "sph", "particles")))
     inbox = part.inbox("body", "state") if scene.bodies else None
     loads_pub = part.publisher("loads") if scene.bodies else None
     surface_pub = part.publisher("surface") if scene.rotor else None
@@ -178,16 +179,19 @@ def _work(part) -> None:
 
     run = build_run(scene, link_factory=link if scene.bodies else None)
     saved = {}
+    frames0 = dropped0 = 0  # frames of the segments before a resume
     if resume is not None:
         arrays, saved = checkpoint.load(run_dir, resume, "sph")
         checkpoint.restore_fluid(run, arrays, saved, f"{run_dir}: checkpoint of step {resume}")
         if links:
             links[0].wait_s = saved.get("wait_s", 0.0)
+        frames0, dropped0 = saved.get("frames", 0), saved.get("frames_dropped", 0)
 
     def report(run, done=False, message=""):
         progress_pub.put(schemas.encode(schemas.Progress(
             step=run.step, sim_time=run.t, end_time=scene.time.end, particles=run.p.n,
-            wall_s=run.wall_s, done=done, message=message)))
+            wall_s=run.wall_s, done=done, message=message, frames=frames.asked + frames0,
+            frames_dropped=frames.dropped + dropped0)))
 
     skin = None
     if scene.bodies and scene.sph.body_particles_carry_pressure:
@@ -207,7 +211,7 @@ def _work(part) -> None:
     seen = [saved["monitors0"]] if saved.get("monitors0") else []
 
     def on_output(run):
-        frames.put(point_cloud(run).SerializeToString(), attachment=keys.step_attachment(run.step))
+        frames.put(point_cloud(run).SerializeToString(), keys.step_attachment(run.step))
         m = monitors(run, scene.tank_size, inside)
         if seen:
             seen[1:] = [m]  # first and latest
@@ -235,7 +239,8 @@ def _work(part) -> None:
     def save(run):
         arrays, info = checkpoint.fluid_state(run)
         info.update(monitors0=seen[0] if seen else None,
-                    wait_s=links[0].wait_s if links else 0.0)
+                    wait_s=links[0].wait_s if links else 0.0,
+                    frames=frames.asked + frames0, frames_dropped=frames.dropped + dropped0)
         path, size, secs = checkpoint.save(run_dir, run.step, "sph", arrays, info)
         print(f"sph: checkpoint of step {run.step} (t = {run.t:.6g} s): {size} bytes in "
               f"{secs:.3f} s", flush=True)
@@ -256,6 +261,10 @@ def _work(part) -> None:
     if links and run.step > 1:
         text += (f"\nexchange    {1e3 * links[0].wait_s / (run.step - 1):.3f} ms per step "
                  f"waiting for the body state ({100 * links[0].wait_s / max(run.wall_s, 1e-9):.1f} % of stepping)")
+    asked, sent, dropped = frames.close()  # every queued frame out before the end is told
+    if dropped:
+        text += (f"\nframes      {dropped + dropped0} of {asked + frames0} particle frames dropped "
+                 f"(the log could not keep up){': ' + frames.error if frames.error else ''}")
     report(run, done=True, message=text)
     # stay until the launcher says stop, so the recorder has everything
     part.stopped.wait(30.0)

@@ -26,6 +26,11 @@ def info(path) -> str:
     t = [r.msg.sim_time for r in steps] or [r.msg.sim_time for r in recs if hasattr(r.msg, "sim_time")]
     if t:
         lines.append(f"sim time  {min(t):.6g} .. {max(t):.6g} s")
+    asked = [r.msg.frames for r in by_topic(recs, "/sph/progress") if getattr(r.msg, "frames", 0)]
+    if asked:
+        have = len(by_topic(recs, "/sph/particles"))
+        lines.append(f"frames    {have} particle frames in the log of {asked[-1]} asked for"
+                     + ("" if have >= asked[-1] else f"  ({asked[-1] - have} MISSING)"))
     lines.append(f"{'channel':<44} {'schema':<26} {'messages':>8}")
     counts = {(ch.topic, ""): 0 for ch in sc.channels.values()}
     for r in recs:
