@@ -81,7 +81,7 @@ def _check_deadline(cmd: str, deadline: float) -> None:
 
 def _cmd_resume(args) -> int:
     from .assemble.checkpoint import CheckpointError
-    from .cosim.launcher import SCENE_FILE, components_of, launch, resume_plan
+    from .cosim.launcher import SCENE_FILE, components_of, launch, release, resume_plan
     _check_deadline("resume", args.deadline)
     if not Path(args.run_dir).is_dir():
         raise SceneError(f"resume: {args.run_dir}: no such run folder")
@@ -89,12 +89,15 @@ def _cmd_resume(args) -> int:
         plan = resume_plan(args.run_dir)
     except CheckpointError as e:
         raise SceneError(f"resume: {e}") from None
-    scene_file = str((Path(args.run_dir) / SCENE_FILE).resolve())
-    scene = load_scene(scene_file)
-    print(f"scene {scene.name}: resuming {args.run_dir} at step {plan.step} "
-          f"(t = {plan.sim_time:.6g} s of {scene.time.end:g} s) into {plan.segment}")
-    print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
-    res = launch(scene_file, {}, deadline_s=args.deadline, resume=plan)
+    try:
+        scene_file = str((Path(args.run_dir) / SCENE_FILE).resolve())
+        scene = load_scene(scene_file)
+        print(f"scene {scene.name}: resuming {args.run_dir} at step {plan.step} "
+              f"(t = {plan.sim_time:.6g} s of {scene.time.end:g} s) into {plan.segment}")
+        print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
+        res = launch(scene_file, {}, deadline_s=args.deadline, resume=plan)
+    finally:
+        release(plan)
     return _report(res)
 
 

@@ -128,7 +128,7 @@ def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path, tls):
     cannot join to publish a forged end or read a message; the run finishes unharmed."""
     box = {}
     th = threading.Thread(target=lambda: box.update(res=launch(
-        "floating-cube-2d", {"sph.dp": 1.0, "time.end": 1.0}, out_dir=str(tmp_path),
+        "floating-cube-2d", {"sph.dp": 1.0, "time.end": 12.0}, out_dir=str(tmp_path),
         quiet=True, tls=tls)))
     th.start()
     try:
@@ -148,6 +148,7 @@ def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path, tls):
             s.put(keys.key(info["run_id"], "sph", "progress"), b"\x08\x01")
             s.close()
         assert refused == 3
+        assert th.is_alive(), "the run ended before the strangers tried: nothing was shown"
         # nothing secret on the services' command lines (any local user can read those)
         pids = json.loads(next(tmp_path.glob("*/pids.json")).read_text())
         for comp, pid in pids.items():

@@ -27,7 +27,7 @@ SCENES = Path(__file__).parents[1] / "services" / "scene" / "scenes"
 BASES = ("cube-drop-2d", "floating-cube-2d", "wedge-entry-2d", "heli-drop-calm")
 TRIED = {}
 
-FUZZ = settings(max_examples=150, deadline=None, database=None,
+FUZZ = settings(max_examples=150, deadline=None, database=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])
 
@@ -82,6 +82,7 @@ FREE_TEXT = {"name", "description"}   # any string is a valid value there
 def broken_scene(draw):
     base = draw(st.sampled_from(BASES))
     data = tomllib.loads((SCENES / f"{base}.toml").read_text())
+    data.setdefault("checkpoint", {"every_steps": 100, "every_minutes": 10.0})
     leaves = [(p, v) for p, v in _leaves(data) if p[-1] not in FREE_TEXT
               and not (isinstance(v, list) and v and isinstance(v[0], dict))]
     path, value = draw(st.sampled_from(leaves))
@@ -164,7 +165,7 @@ def test_a_broken_mesh_is_exit_2_naming_the_file(case, tmp_path, capsys):
     assert "fuzz.stl" in err, err
 
 
-@settings(max_examples=300, deadline=None, database=None)
+@settings(max_examples=300, deadline=None, database=None, derandomize=True)
 @given(topic=st.sampled_from(sorted(keys.TOPICS)), data=st.binary(max_size=200))
 def test_random_bytes_on_a_step_key_decode_or_are_refused_naming_the_key(topic, data):
     _count("messages")

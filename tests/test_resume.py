@@ -185,6 +185,45 @@ def test_the_previous_checkpoint_stays_until_the_next_is_complete(tmp_path):
     assert not list((tmp_path / "checkpoint").rglob(".*.tmp"))  # no half-written file left
 
 
+def test_commit_waits_for_the_frames_sent_before_the_cut(tmp_path):
+    comps = ["sph"]
+    checkpoint.save(tmp_path, 100, "sph", {}, {"t": 0.1, "frames_sent_segment": 7})
+    assert checkpoint.commit(tmp_path, comps, None, upto=500, frames=6) is None
+    assert checkpoint.commit(tmp_path, comps, None, upto=500, frames=7) == 100
+
+
+def test_sets_newer_than_the_resume_step_are_discarded(tmp_path):
+    for k in (100, 200, 300):
+        checkpoint.save(tmp_path, k, "sph", {}, {"t": k / 1000})
+    checkpoint.discard_after(tmp_path, 200)
+    assert checkpoint.complete_steps(tmp_path, ["sph"]) == [100, 200]
+
+
+def _segment(path, steps, resume_step=None):
+    """A small log segment of body states (the recorder's writer)."""
+    import schemas
+    from services.cosim.recorder import McapLog
+    meta = {"run_id": "rseg"} | ({"resume.step": resume_step} if resume_step is not None else {})
+    log = McapLog(path, meta)
+    for k in steps:
+        log.write("ditch/rseg/body/state", schemas.encode(schemas.BodyState(step=k, sim_time=k)),
+                  k, k, schemas.BodyState)
+    log.close()
+
+
+def test_segments_join_at_the_earliest_later_start_and_an_empty_one_cuts_nothing(tmp_path):
+    _segment(tmp_path / "run.mcap", range(0, 40))
+    _segment(tmp_path / "run.resume1.mcap", range(30, 60), resume_step=30)
+    (tmp_path / "run.resume2.mcap").write_bytes(b"")   # killed before its header was on disk
+    _segment(tmp_path / "run.resume3.mcap", range(50, 70), resume_step=50)
+    recs, complete = records(tmp_path)
+    steps = [r.msg.step for r in recs if r.topic.endswith("/body/state")]
+    assert steps == list(range(70)) and complete
+    _segment(tmp_path / "run.resume4.mcap", range(20, 25), resume_step=20)  # went back to 20
+    steps = [r.msg.step for r in records(tmp_path / "run.mcap")[0]]
+    assert steps == list(range(25))
+
+
 def test_a_torn_checkpoint_file_is_reported_not_loaded(tmp_path):
     checkpoint.save(tmp_path, 10, "sph", {"a": np.arange(3.0)}, {"t": 0.1})
     f = checkpoint.step_dir(tmp_path, 10) / "sph.npz"
@@ -206,6 +245,13 @@ def test_the_schedule_by_steps_and_by_wall_time(monkeypatch):
     assert w.due(6) and w.due(6)  # decided once, asked again by the other party
     w.taken()
     assert not w.due(7)
+    # with a body the cut is decided a step ahead and told it: the clock passing its mark
+    # between that decision and the save must not make the fluid save alone
+    a = checkpoint.Schedule(CheckpointConfig(every_steps=0, every_minutes=1))
+    assert not a.due(11)            # RemoteBody.advance: step 11 is no cut
+    clock[0] += 61
+    assert not a.cut_now(11, decided_ahead=True)   # so the save at 11 does not happen
+    assert a.cut_now(12, decided_ahead=False) and a.pending == 12  # (fluid alone: decide now)
 
 
 def test_a_bad_resume_is_exit_2_naming_the_problem(tmp_path, capsys):
@@ -215,6 +261,8 @@ def test_a_bad_resume_is_exit_2_naming_the_problem(tmp_path, capsys):
                                       "checkpoint.every_minutes": 0}, out_dir=str(tmp_path),
                  quiet=True)
     assert res.ok, res.message
+    data = res.log.read_bytes()  # as if it had been killed: a torn log, no checkpoint taken
+    res.log.write_bytes(data[:len(data) // 2])
     assert main(["resume", str(res.log.parent)]) == 2
     assert "no complete checkpoint" in capsys.readouterr().err
     assert main(["resume", str(tmp_path)]) == 2
@@ -239,3 +287,7 @@ def test_a_run_still_going_is_not_resumed(tmp_path, capsys):
         th.join(300)
     assert box["res"].ok
     assert not (run_dir / "run.resume1.mcap").exists()
+    assert main(["resume", str(run_dir)]) == 2  # and once it has finished, there is no more
+    assert "the run finished" in capsys.readouterr().err
+    (run_dir / "resume.lock").write_text(str(os.getpid()))  # another resume holds it
+    assert main(["resume", str(run_dir)]) == 2

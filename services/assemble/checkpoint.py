@@ -91,6 +91,29 @@ def load(run_dir, step: int, component: str) -> tuple:
     return arrays, info
 
 
+def load_info(run_dir, step: int, component: str) -> dict:
+    """Only the info of a checkpoint file (the arrays stay on disk: npz members load lazily)."""
+    path = step_dir(run_dir, step) / f"{component}.npz"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return json.loads(str(z["__info__"]), object_hook=_decode)
+    except Exception as e:
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
+
+
+def discard_after(run_dir, step: int) -> None:
+    """Remove every set newer than `step`: what a killed run saved after its last commit. A
+    resumed run starts from `step`; those sets belong to a trajectory it may not repeat, and
+    must never be committed later."""
+    for d in (Path(run_dir) / FOLDER).glob("step-*"):
+        try:
+            newer = int(d.name[5:]) > step
+        except ValueError:
+            continue
+        if newer:
+            shutil.rmtree(d, ignore_errors=True)
+
+
 def complete_steps(run_dir, components) -> list:
     """Steps (ascending) for which every component has its file."""
     root = Path(run_dir) / FOLDER
@@ -105,15 +128,25 @@ def complete_steps(run_dir, components) -> list:
     return out
 
 
-def commit(run_dir, components, known=None, upto=None):
-    """Record the newest complete set at a step <= upto (None: any) in latest.json and remove
-    the older sets (never that one, nor a newer one still being written or not yet covered by
-    the log). Returns its step, or `known` when there is none newer."""
-    steps = [k for k in complete_steps(run_dir, components) if upto is None or k <= upto]
-    k = steps[-1] if steps else None
-    if k is None or k == known:
+def commit(run_dir, components, known=None, upto=None, frames=None):
+    """Record the newest complete set the log covers in latest.json and remove the older sets
+    (never that one, nor a newer one still being written or not yet covered). The log covers
+    step K when it holds the messages of every step before K: the recorder has flushed a step
+    >= upto >= K, and (frames: particle frames it has written) every frame the SPH service sent
+    before it saved K. Returns the committed step, or `known` when there is none newer."""
+    k, info = None, None
+    for cand in reversed(complete_steps(run_dir, components)):
+        if known is not None and cand <= known:
+            break
+        if upto is not None and cand > upto:
+            continue
+        inf = load_info(run_dir, cand, "sph")
+        if frames is not None and inf.get("frames_sent_segment", 0) > frames:
+            continue
+        k, info = cand, inf
+        break
+    if k is None:
         return known
-    _, info = load(run_dir, k, "sph")
     _atomic_write(Path(run_dir) / FOLDER / LATEST, lambda f: f.write(json.dumps(
         {"step": k, "sim_time": info["t"], "components": list(components),
          "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}, indent=1).encode()))
@@ -162,6 +195,12 @@ class Schedule:
     def taken(self) -> None:
         self.pending = None
         self.last_wall = time.monotonic()
+
+    def cut_now(self, step: int, decided_ahead: bool) -> bool:
+        """Whether to save at `step` now. decided_ahead: the decision was made (and told the
+        other services) one step before, by `due`; only that decision counts then, or a wall
+        clock passing its mark in between would make this service save alone."""
+        return self.pending == step if decided_ahead else self.due(step)
 
 
 # --- what each service saves ---------------------------------------------------------------

@@ -35,6 +35,20 @@ def save_rotor(model):
     return None if save is None else save()
 
 
+def check_rotor_state(model, name: str) -> None:
+    """A model's save_state() must give what a checkpoint can hold (JSON, numpy arrays):
+    said at the start of a run, not at its first checkpoint minutes later."""
+    from rotor import RotorModelError
+    from .checkpoint import _encode
+    import json
+    try:
+        json.dumps(save_rotor(model), default=_encode)
+    except (TypeError, ValueError) as e:
+        raise RotorModelError(f"rotor model {name!r}: save_state() returned what a checkpoint "
+                              f"cannot hold ({e}); return numbers, strings, lists, dicts or numpy "
+                              f"arrays, or turn checkpoints off ([checkpoint] every_minutes = 0)") from None
+
+
 def restore_rotor(model, state, name: str) -> None:
     """Give a model back its saved memory; a saved memory the model cannot take is an error."""
     if state is None:

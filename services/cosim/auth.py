@@ -145,20 +145,25 @@ def secure_router(conf, run_id: str, creds: dict, certs: dict = None):
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w") as f:
         f.write("".join(f"{creds[c]['user']}:{creds[c]['password']}\n" for c in members))
-    me = creds[LAUNCHER]
-    conf.insert_json5("transport/auth/usrpwd", json.dumps(
-        {"user": me["user"], "password": me["password"], "dictionary_file": path}))
-    conf.insert_json5("access_control", json.dumps(access_control(run_id, members, bool(certs))))
-    if certs:
-        key, cert = certs[LAUNCHER]
-        conf.insert_json5("transport/link/tls", json.dumps(
-            {"root_ca_certificate_base64": _b64(certs["ca"]), "listen_private_key_base64": _b64(key),
-             "listen_certificate_base64": _b64(cert), "enable_mtls": True}))
-
     def forget():
         try:
             os.unlink(path)
             os.rmdir(folder)
         except OSError:
             pass
+
+    me = creds[LAUNCHER]
+    try:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(
+            {"user": me["user"], "password": me["password"], "dictionary_file": path}))
+        conf.insert_json5("access_control", json.dumps(access_control(run_id, members, bool(certs))))
+        if certs:
+            key, cert = certs[LAUNCHER]
+            conf.insert_json5("transport/link/tls", json.dumps(
+                {"root_ca_certificate_base64": _b64(certs["ca"]),
+                 "listen_private_key_base64": _b64(key), "listen_certificate_base64": _b64(cert),
+                 "enable_mtls": True}))
+    except BaseException:  # the passwords must not outlive a failed start
+        forget()
+        raise
     return forget

@@ -122,15 +122,19 @@ def _work(part) -> None:
                   attachment=keys.step_attachment(0))
     k, t, next_frame, cut = 0, 0.0, 0.0, False
     run_dir, resume = part.config.get("run_dir"), part.config.get("resume_step")
+    k0 = resume or 0  # the first step of this process: the SPH may still be compiling
     if resume is not None:
         arrays, info = checkpoint.load(run_dir, resume, "body")
         state, k, t, next_frame = checkpoint.restore_body(arrays), resume, info["t"], info["next_frame"]
     while True:
         if cut:  # the SPH service chose this step for a checkpoint (on the loads of k - 1)
-            _, size, secs = checkpoint.save(run_dir, k, "body", checkpoint.body_state(state),
-                                            {"t": t, "next_frame": next_frame})
-            print(f"body: checkpoint of step {k} (t = {t:.6g} s): {size} bytes in {secs:.3f} s",
-                  flush=True)
+            try:
+                _, size, secs = checkpoint.save(run_dir, k, "body", checkpoint.body_state(state),
+                                                {"t": t, "next_frame": next_frame})
+                print(f"body: checkpoint of step {k} (t = {t:.6g} s): {size} bytes in "
+                      f"{secs:.3f} s", flush=True)
+            except OSError as e:  # a full disk costs a checkpoint, not the run
+                print(f"body: WARNING: checkpoint of step {k} not written: {e}", flush=True)
         pub.put(schemas.encode(state_message(k, t, state, cut)))
         if acc_pub is not None:
             a = rigid_body.point_acceleration(state, points)
@@ -139,7 +143,7 @@ def _work(part) -> None:
         if t >= next_frame:
             frames.put(frame_message(t, state).SerializeToString(), keys.step_attachment(k))
             next_frame += scene.time.output_every
-        loads = sph_in.take(k, first if k == 0 else deadline)
+        loads = sph_in.take(k, first if k == k0 else deadline)
         f, m = schemas.as_array(loads.force), schemas.as_array(loads.moment)
         rf = None
         if rotor_in is not None:

@@ -34,6 +34,7 @@ class FrameQueue:
         while True:
             item = self.q.get()
             if item is None:
+                self.q.task_done()
                 return
             try:
                 self.pub.put(item[0], attachment=item[1])
@@ -41,6 +42,13 @@ class FrameQueue:
             except Exception as e:  # a closed session: keep the first cause for the summary
                 self.error = self.error or f"{type(e).__name__}: {e}"
                 self.dropped += 1
+            finally:
+                self.q.task_done()
+
+    def wait_sent(self) -> None:
+        """Block until every queued frame has been handed to Zenoh (a checkpoint needs the
+        frames of the steps before it on their way to the log)."""
+        self.q.join()
 
     def close(self, timeout: float = 60.0) -> tuple:
         """Send every queued frame (up to timeout seconds), stop the thread; (asked, sent,

@@ -35,6 +35,7 @@ from ..assemble.provenance import git_commit, versions
 from ..scene import Scene, load_scene, scene_to_dict, to_toml
 
 STOP_GRACE_S = 5.0
+SEGMENT_MARK = "=== ditch:"  # a service log's line where a resumed run's part begins
 SCENE_FILE = "scene.toml"   # the resolved scene of a run, in its folder (what resume loads)
 RUN_FILE = "run.json"       # the run's clock and components (written once, at the start)
 
@@ -66,14 +67,22 @@ def _is_our_service(pid) -> bool:
 
 
 def resume_plan(run_dir) -> Resume:
-    """How to continue the run in run_dir from its newest complete checkpoint; raises
-    checkpoint.CheckpointError saying what is missing."""
+    """How to continue the run in run_dir from its newest committed checkpoint; raises
+    checkpoint.CheckpointError saying what is missing or why not. Takes the folder's resume
+    lock (released by `launch`, or here on a refusal)."""
+    from .logfile import _Scan
     run_dir = Path(run_dir)
     for f in (SCENE_FILE, RUN_FILE):
         if not (run_dir / f).is_file():
             raise checkpoint.CheckpointError(f"{run_dir}: no {f}: not the folder of a run by "
                                              f"`ditch run` (or one from before resume existed)")
-    info = json.loads((run_dir / RUN_FILE).read_text())
+    try:
+        info = json.loads((run_dir / RUN_FILE).read_text())
+        comps = [c for c in info["components"] if c != "recorder"]
+        epoch_ns, run_id = int(info["epoch_ns"]), str(info["run_id"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise checkpoint.CheckpointError(f"{run_dir / RUN_FILE}: unreadable ({type(e).__name__}: "
+                                         f"{e})") from None
     try:
         pids = json.loads((run_dir / "pids.json").read_text())
     except (OSError, ValueError):
@@ -82,20 +91,67 @@ def resume_plan(run_dir) -> Resume:
     if live:
         raise checkpoint.CheckpointError(f"{run_dir}: the run is still going: {', '.join(live)}; "
                                          f"stop it first (Ctrl-C or kill its launcher)")
-    comps = [c for c in info["components"] if c != "recorder"]
+    segments = log_segments(run_dir)
+    if not segments:
+        raise checkpoint.CheckpointError(f"{run_dir}: its log run.mcap is missing")
+    last = _Scan(segments[-1], topics=["/sph/progress"])
+    done = [r.msg for r in last.records if r.msg is not None and r.msg.done]
+    if last.complete and done and not done[-1].message.startswith(("error", "unstable")) \
+            and done[-1].sim_time >= done[-1].end_time - 1e-12:
+        raise checkpoint.CheckpointError(f"{run_dir}: the run finished (t = {done[-1].sim_time:.6g}"
+                                         f" s of {done[-1].end_time:g} s): nothing to resume")
     k = checkpoint.committed(run_dir, comps)
     if k is None:
         raise checkpoint.CheckpointError(
             f"{run_dir}: no complete checkpoint that the log covers (every one of "
             f"{', '.join(comps)} saves one; set checkpoint.every_steps or "
             f"checkpoint.every_minutes in the scene)")
-    _, sph = checkpoint.load(run_dir, k, "sph")
-    segments = log_segments(run_dir)
-    return Resume(run_dir, k, float(sph["t"]), f"run.resume{len(segments)}.mcap",
-                  segments[-1].name if segments else "", int(info["epoch_ns"]), info["run_id"],
-                  bool(info.get("tls", False)))
+    t = float(checkpoint.load_info(run_dir, k, "sph")["t"])
+    # a resume segment that never got as far as its metadata (killed in its first moment)
+    # holds nothing: write over it
+    if len(segments) > 1 and "resume.step" not in last.metadata:
+        segment, previous = segments[-1].name, segments[-2].name
+    else:
+        segment, previous = f"run.resume{len(segments)}.mcap", segments[-1].name
+    _lock(run_dir)
+    return Resume(run_dir, k, t, segment, previous, epoch_ns, run_id, bool(info.get("tls", False)))
 
 
+LOCK_FILE = "resume.lock"
+
+
+def _lock(run_dir: Path) -> None:
+    """One resume at a time per run folder (O_EXCL; a lock whose holder is gone is taken over)."""
+    path = run_dir / LOCK_FILE
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            try:
+                holder = int(path.read_text() or 0)
+                os.kill(holder, 0)
+            except (OSError, ValueError):
+                path.unlink(missing_ok=True)  # stale
+                continue
+            raise checkpoint.CheckpointError(f"{run_dir}: another `ditch resume` (pid {holder}) "
+                                             f"is continuing this run") from None
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return
+    raise checkpoint.CheckpointError(f"{run_dir}: could not take {LOCK_FILE}")
+
+
+def release(plan: Resume) -> None:
+    """Give up the resume lock `resume_plan` took."""
+    _unlock(plan.run_dir)
+
+
+def _unlock(run_dir: Path) -> None:
+    try:
+        if int((run_dir / LOCK_FILE).read_text() or 0) == os.getpid():
+            (run_dir / LOCK_FILE).unlink()
+    except (OSError, ValueError):
+        pass
 
 
 @dataclass
@@ -133,7 +189,8 @@ class Monitor:
         self.activity = time.monotonic()
         self.progress = None
         self.final_state = None
-        self.flushed = -1   # the newest step the recorder has on disk
+        self.flushed = -1   # the newest step the recorder has on disk ...
+        self.flushed_frames = 0  # ... and the particle frames
         self.lock = threading.Lock()
         ks = keys.key
         self.subs = [
@@ -153,6 +210,7 @@ class Monitor:
             return
         with self.lock:
             self.flushed = max(self.flushed, int(msg.step))
+            self.flushed_frames = max(self.flushed_frames, int(msg.frames))
 
     def _alive(self, sample):
         comp = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -214,6 +272,9 @@ class Stack:
                 cfg["tls"] = mine.pop("tls")
             cfg["auth"] = mine
         errf = open(self.run_dir / f"{comp}.log", "a")  # a resumed run adds to them
+        if self.base.get("resume_step") is not None:
+            errf.write(f"{SEGMENT_MARK} resumed at step {self.base['resume_step']}\n")
+            errf.flush()
         # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
         # a small machine that spin starves the body process the SPH is waiting for
         env = dict(os.environ)
@@ -246,7 +307,9 @@ class Stack:
 
     def tail(self, comp: str, n: int = 5) -> str:
         try:
-            lines = (self.run_dir / f"{comp}.log").read_text().strip().splitlines()
+            text = (self.run_dir / f"{comp}.log").read_text()
+            lines = text.rsplit(SEGMENT_MARK, 1)[-1].strip().splitlines()[1:] \
+                if SEGMENT_MARK in text else text.strip().splitlines()
             return " | ".join(lines[-n:])
         except OSError:
             return ""
@@ -377,11 +440,11 @@ def wait_for_services(stack: Stack, mon: Monitor, timeout_s: float = 120.0) -> N
 
 
 def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_s: float,
-              bar=None, every_second=None) -> None:
+              bar=None, every_second=None, first_step: int = 0) -> None:
     """Watch the run until the SPH service says it is done; raises RunFailed when a service
     vanishes or exits, the fluid solve stops, or no step arrives within the deadline (the
-    first step may take longer: numba compiles or loads its cache). every_second(): called
-    about once a second (the checkpoint commit)."""
+    first step may take longer: numba compiles or loads its cache; a resumed run's first step
+    is `first_step`). every_second(): called about once a second (the checkpoint commit)."""
     comps = stack.comps
     mon.activity = time.monotonic()
     started_stepping = False
@@ -419,8 +482,8 @@ def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_
         with mon.lock:
             idle = time.monotonic() - mon.activity
             prog = mon.progress
-            started_stepping = started_stepping or mon.last["state"] >= 1 or (
-                prog is not None and prog.step >= 1)
+            started_stepping = started_stepping or mon.last["state"] >= first_step + 1 or (
+                prog is not None and prog.step >= first_step + 1)
         limit = deadline_s if started_stepping else first_step_timeout_s
         if idle > limit:
             who = mon.waiting_on(comps)
@@ -479,6 +542,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         raise SceneError(f"run: --out {out_dir}: cannot write the run folder there: "
                          f"{e.strerror or e}") from None
     log = run_dir / ("run.mcap" if resume is None else resume.segment)
+    if resume is not None:  # sets a killed run saved after its last commit are not ours
+        checkpoint.discard_after(run_dir, resume.step)
     epoch_ns = time.time_ns() if resume is None else resume.epoch_ns
     if resume is None:  # what `ditch resume` needs: the resolved scene, the log's clock
         (run_dir / SCENE_FILE).write_text(to_toml(scene_to_dict(scene)))
@@ -517,13 +582,15 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
 
     def commit_checkpoint(final=False):
         """The newest complete checkpoint that the log covers: the recorder has flushed a step
-        past it, or (at the end) finished the log after a clean stop."""
+        past it and the frames sent before it, or (at the end) finished the log after a clean
+        stop holding every step the launcher heard."""
         rec = stack.procs.get("recorder", (None, None))[0]
         clean = final and rec is not None and rec.returncode == 0
         with mon.lock:
-            upto = None if clean else mon.flushed - 1
+            upto = max(mon.last.values()) if clean else mon.flushed - 1
+            frames = None if clean else mon.flushed_frames
         try:
-            committed[0] = checkpoint.commit(run_dir, saving, committed[0], upto)
+            committed[0] = checkpoint.commit(run_dir, saving, committed[0], upto, frames)
         except (OSError, checkpoint.CheckpointError) as e:
             say(f"\nditch: warning: checkpoint not committed: {e}")
     t_start = time.monotonic()
@@ -538,7 +605,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         control.put(schemas.encode(schemas.RunControl(command="start", run_id=run_id)))
         bar = Progress(scene.time.end, stream, label="") if not quiet else None
         supervise(stack, mon, deadline_s, first_step_timeout_s, bar,
-                  commit_checkpoint if scene.checkpoint else None)
+                  commit_checkpoint if scene.checkpoint else None,
+                  first_step=0 if resume is None else resume.step)
         if bar is not None:
             with mon.lock:
                 last = mon.progress

@@ -104,13 +104,17 @@ class _Joined:
         parts = [_Scan(p, topics, want_messages) for p in paths]
         self.path, self.segments = paths[0], parts
         self.records, self.channels, self.metadata = [], {}, dict(parts[0].metadata)
+        starts = [int(sc.metadata["resume.step"]) if "resume.step" in sc.metadata else None
+                  for sc in parts]
         for i, sc in enumerate(parts):
-            nxt = parts[i + 1].metadata.get("resume.step") if i + 1 < len(parts) else None
-            cut = int(nxt) if nxt is not None else None
+            # cut at the earliest start of any later segment (one that never got as far as its
+            # metadata, killed in its first moment, holds nothing and cuts nothing)
+            later = [k for k in starts[i + 1:] if k is not None]
+            cut = min(later) if later else None
             self.records += [r for r in sc.records if cut is None or r.sequence < cut]
             self.channels.update({(i, k): ch for k, ch in sc.channels.items()})
         self.metadata["segments"] = str(len(parts))
-        self.resumed_at = [int(sc.metadata.get("resume.step", -1)) for sc in parts[1:]]
+        self.resumed_at = [k if k is not None else -1 for k in starts[1:]]
         self.complete, self.error, self.lost = parts[-1].complete, parts[-1].error, parts[-1].lost
 
 

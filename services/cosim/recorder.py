@@ -40,6 +40,8 @@ class McapLog:
         self.w = Writer(self.f, compression=CompressionType.ZSTD, chunk_size=1 << 20)
         self.w.start(profile="", library="ditchsim")
         self.w.add_metadata("ditchsim", {k: str(v) for k, v in metadata.items()})
+        self.f.flush()  # header and metadata on disk at once: a segment killed early still
+        # says what it is (services/cosim/logfile.py joins segments by their resume.step)
         self.schemas, self.channels = {}, {}
         self.counts = {}
 
@@ -83,7 +85,7 @@ def main(config: dict) -> int:
     # after each flush: the newest step on disk, so the launcher commits only checkpoints the
     # log covers (a resume must not leave a hole between the segments)
     flushed = part.publisher("flushed")
-    newest = [-1]
+    newest = [-1, 0]  # newest step written, particle frames written
     own = keys.key(part.run_id, "recorder", "flushed")
 
     def drain(timeout):
@@ -102,6 +104,8 @@ def main(config: dict) -> int:
         lt, seq = _times(msg, epoch, step)
         log.write(k, data, lt, seq, cls)
         newest[0] = max(newest[0], seq)
+        if k.endswith("/sph/particles"):
+            newest[1] += 1
         return True
 
     try:
@@ -111,7 +115,8 @@ def main(config: dict) -> int:
             drain(0.1)
             if time.monotonic() - last_flush >= FLUSH_EVERY_S:
                 log.flush()
-                flushed.put(schemas.encode(schemas.Progress(step=max(newest[0], 0))))
+                flushed.put(schemas.encode(schemas.Progress(step=max(newest[0], 0),
+                                                            frames=newest[1])))
                 last_flush = time.monotonic()
         # grace for messages still in flight, then everything queued
         end = time.monotonic() + 0.5

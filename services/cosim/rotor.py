@@ -4,7 +4,7 @@ import schemas
 from .participant import serve
 from ..assemble.bodies import rigid_body_of
 from ..assemble import checkpoint
-from ..assemble.rotor import restore_rotor, rotor_of, save_rotor
+from ..assemble.rotor import check_rotor_state, restore_rotor, rotor_of, save_rotor
 
 
 def main(config: dict) -> int:
@@ -19,18 +19,22 @@ def _work(part) -> None:
     states = part.inbox("body", "state")
     surfaces = part.inbox("sph", "surface")
     first, deadline = part.begin()
-    k = 0
     run_dir, resume = part.config.get("run_dir"), part.config.get("resume_step")
+    k0 = k = resume or 0
     if resume is not None:
-        _, info = checkpoint.load(run_dir, resume, "rotor")
+        info = checkpoint.load_info(run_dir, resume, "rotor")
         restore_rotor(wrench.model, info["model_state"], scene.rotor.model)
-        k = resume
+    elif run_dir and scene.checkpoint:  # a memory we could not save should fail now, not later
+        check_rotor_state(wrench.model, scene.rotor.model)
     while True:
-        s = states.take(k, first if k == resume or k == 0 else deadline)
-        if s.checkpoint and run_dir and k != resume:  # state k begins a checkpointed step
-            _, size, secs = checkpoint.save(run_dir, k, "rotor", {},
-                                            {"model_state": save_rotor(wrench.model)})
-            print(f"rotor: checkpoint of step {k}: {size} bytes in {secs:.3f} s", flush=True)
+        s = states.take(k, first if k == k0 else deadline)
+        if s.checkpoint and run_dir and k != k0:  # state k begins a checkpointed step
+            try:
+                _, size, secs = checkpoint.save(run_dir, k, "rotor", {},
+                                                {"model_state": save_rotor(wrench.model)})
+                print(f"rotor: checkpoint of step {k}: {size} bytes in {secs:.3f} s", flush=True)
+            except OSError as e:
+                print(f"rotor: WARNING: checkpoint of step {k} not written: {e}", flush=True)
         level = surfaces.take(k, first if k == 0 else deadline).level
         f, m = wrench(s.sim_time, s, level)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),

@@ -237,18 +237,26 @@ def _work(part) -> None:
         probes(run, sections=resume is None)
 
     def save(run):
+        frames.wait_sent()  # the frames of the steps before the cut are on their way
         arrays, info = checkpoint.fluid_state(run)
         info.update(monitors0=seen[0] if seen else None,
                     wait_s=links[0].wait_s if links else 0.0,
-                    frames=frames.asked + frames0, frames_dropped=frames.dropped + dropped0)
-        path, size, secs = checkpoint.save(run_dir, run.step, "sph", arrays, info)
+                    frames=frames.asked + frames0, frames_dropped=frames.dropped + dropped0,
+                    frames_sent_segment=frames.sent)
+        try:
+            path, size, secs = checkpoint.save(run_dir, run.step, "sph", arrays, info)
+        except (OSError, ValueError, TypeError) as e:  # a full disk costs a checkpoint, not the run
+            print(f"sph: WARNING: checkpoint of step {run.step} not written: {e}", flush=True)
+            return
         print(f"sph: checkpoint of step {run.step} (t = {run.t:.6g} s): {size} bytes in "
               f"{secs:.3f} s", flush=True)
+        report(run)  # a slow save is activity, not a missed deadline
 
     def on_step(run):
         if probes is not None:
             probes(run)
-        if schedule is not None and schedule.due(run.step):
+        # with a body the cut was decided one step ahead and told it (RemoteBody.advance)
+        if schedule is not None and schedule.cut_now(run.step, decided_ahead=bool(links)):
             save(run)
             schedule.taken()
 

@@ -3,6 +3,7 @@ Every error names the file, the key path and the reason. `load_scene` takes a bu
 path; `--set TABLE.KEY=VALUE` overrides go through the same checks."""
 import dataclasses
 import math
+import os
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -80,7 +81,7 @@ def _vector(src, path, value, dim=None, what=None):
         raise _err(src, path, f"expected a list of numbers, got {value!r}")
     out = tuple(_scalar(src, f"{path}[{i}]", v, float) for i, v in enumerate(value))
     if dim is not None and len(out) != dim:
-        why = what or f"the tank is {dim}D"
+        why = what or f"the tank is {dim}D: tank.size has {dim} entries"
         raise _err(src, path, f"expected {dim} entries ({why}), got {len(out)}")
     return out
 
@@ -361,7 +362,8 @@ def _shape_value(src, path, kind, value, dim):
         if not f.is_absolute():
             base = Path(src).parent if Path(src).is_file() else Path(str(_builtin_dir()))
             f = base / f
-        return str(f)
+        # absolute: the scene written into a run folder or a log loads again from anywhere
+        return os.path.abspath(f)
     return v
 
 
