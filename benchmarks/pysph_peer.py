@@ -1,0 +1,129 @@
+"""The 3D dam break against PySPH, side by side in one run (issue 17, item 4).
+
+Installs PySPH once, into a virtual environment of its own under benchmarks/.cache/ (pysph from
+the package registry, built from source with Cython < 3.1, which its 1.0b2 needs; about ten
+minutes on 2 cores), then runs PySPH's own `dam_break_3d` example and our `dam-break-3d` scene at
+the same dx for the same number of steps, alternately (A B A B ...), each on the same number of
+threads, after one warm-up run of each (PySPH generates and compiles its kernels, numba loads or
+fills its cache). Prints the particle-steps per second of each round and the ratio of the
+medians. Both do two force evaluations per step (PySPH's EPEC integrator, our symplectic).
+
+    python benchmarks/pysph_peer.py                       # dx 0.02, 30 steps, 2 rounds
+    python benchmarks/pysph_peer.py --dx 0.04 --steps 50 --rounds 3 --json
+
+A ratio against a stored figure means nothing on a machine whose speed drifts by 1.7x between
+hours; this measures both in the same window.
+"""
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+CACHE = HERE / ".cache"
+VENV = CACHE / "pysph-venv"
+# PySPH 1.0b2's Cython sources need Cython 3.0 (3.1 dropped what they use); its setup.py
+# imports these, so they are installed first and the build runs without isolation
+BUILD_DEPS = ["cython>=3.0,<3.1", "numpy", "mako", "setuptools", "wheel", "cyarray", "compyle",
+              "pytools", "beaker"]
+
+
+def pysph_python() -> Path:
+    """The interpreter of the PySPH environment, created and built on first use."""
+    py = VENV / "bin" / "python"
+    ok = py.is_file() and subprocess.run([str(py), "-c", "import pysph.examples.dam_break_3d"],
+                                         capture_output=True).returncode == 0
+    if ok:
+        return py
+    print(f"installing PySPH into {VENV} (once; it builds from source) ...", file=sys.stderr)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    subprocess.run([sys.executable, "-m", "venv", str(VENV)], check=True)
+    pip = [str(py), "-m", "pip", "install", "-q"]
+    subprocess.run(pip + BUILD_DEPS, check=True)
+    subprocess.run(pip + ["--no-build-isolation", "pysph"], check=True)
+    return py
+
+
+def run_pysph(py: Path, dx: float, steps: int, threads: int) -> dict:
+    """PySPH's dam_break_3d for `steps` steps, OpenMP on `threads` threads, no output."""
+    with tempfile.TemporaryDirectory(prefix="pysph-db3d-") as out:
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+        t0 = time.perf_counter()
+        r = subprocess.run([str(py), "-m", "pysph.examples.dam_break_3d", "--dx", str(dx),
+                            "--max-steps", str(steps), "--disable-output", "--openmp",
+                            "-d", out], capture_output=True, text=True, env=env, cwd=out)
+        wall = time.perf_counter() - t0
+        text = r.stdout + r.stderr
+        if r.returncode != 0:
+            raise RuntimeError(f"PySPH failed ({r.returncode}): {text[-2000:]}")
+        took = re.search(r"Run took:\s*([0-9.eE+-]+)\s*secs", text)
+        logs = list(Path(out).glob("*.log"))
+        log = logs[0].read_text() if logs else ""
+        n = re.search(r"Total number of particles\s*:?\s*(\d+)", text + log) or \
+            re.search(r"[Nn]umber of particles\D*(\d+)", text + log)
+    if took is None or n is None:
+        raise RuntimeError(f"could not read PySPH's run time / particle count from: {text[-1500:]}")
+    secs, particles = float(took.group(1)), int(n.group(1))
+    return {"particles": particles, "steps": steps, "run_s": secs, "process_s": round(wall, 2),
+            "particle_steps_per_s": round(particles * steps / secs)}
+
+
+def run_ours(dx: float, steps: int) -> dict:
+    """Our dam-break-3d (benchmarks/dam_break_3d.py) for `steps` steps after its warm-up step."""
+    r = subprocess.run([sys.executable, str(HERE / "dam_break_3d.py"), "--dp", str(dx),
+                        "--steps", str(steps), "--json"], capture_output=True, text=True,
+                       cwd=HERE.parent)
+    if r.returncode != 0:
+        raise RuntimeError(f"dam_break_3d.py failed: {r.stderr[-2000:]}")
+    row = json.loads(r.stdout)["runs"][0]
+    return {"particles": row["particles"], "steps": row["steps"], "run_s": row["wall_s"],
+            "particle_steps_per_s": row["particle_steps_per_s"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, default=0.02)
+    ap.add_argument("--steps", type=int, default=30)
+    ap.add_argument("--rounds", type=int, default=2, help="A B pairs (after one warm-up each)")
+    ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
+    py = pysph_python()
+    run_pysph(py, args.dx, 2, args.threads)   # warm-up: PySPH compiles its kernels
+    run_ours(args.dx, 2)                      # warm-up: numba's cache
+    rows = []
+    for i in range(args.rounds):
+        a = run_pysph(py, args.dx, args.steps, args.threads)
+        b = run_ours(args.dx, args.steps)
+        rows.append({"round": i + 1, "pysph": a, "ditchsim": b,
+                     "ratio": round(b["particle_steps_per_s"] / a["particle_steps_per_s"], 2)})
+    med = {k: statistics.median(r[k]["particle_steps_per_s"] for r in rows)
+           for k in ("pysph", "ditchsim")}
+    res = {"dx": args.dx, "steps": args.steps, "threads": args.threads, "rounds": rows,
+           "median_particle_steps_per_s": med, "ratio": round(med["ditchsim"] / med["pysph"], 2)}
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    print(f"3D dam break, dx = {args.dx:g}, {args.steps} steps, {args.threads} threads, "
+          f"alternating PySPH / ditchsim")
+    print(f"{'round':>5} {'PySPH particles':>15} {'p-steps/s':>11} {'ditchsim particles':>18} "
+          f"{'p-steps/s':>11} {'ratio':>6}")
+    for r in rows:
+        a, b = r["pysph"], r["ditchsim"]
+        print(f"{r['round']:>5} {a['particles']:>15,} {a['particle_steps_per_s']:>11,} "
+              f"{b['particles']:>18,} {b['particle_steps_per_s']:>11,} {r['ratio']:>6}")
+    print(f"median: PySPH {med['pysph']:,.0f}, ditchsim {med['ditchsim']:,.0f} particle-steps/s: "
+          f"ditchsim / PySPH = {res['ratio']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
