@@ -9,8 +9,8 @@ second and peak array memory per particle (tracemalloc: numpy buffers of the run
     python benchmarks/dam_break_3d.py --cold          # empty numba cache: true compile time
     python benchmarks/dam_break_3d.py --json
 
-Peer figure (issue 2): PySPH's dam_break_3d at dx = 0.02 (143k particles, Wendland, hdx 1.3,
-EPEC, OpenMP on 2 threads) ~240,000 particle-steps/s on this class of machine.
+Against PySPH: benchmarks/pysph_peer.py runs PySPH's dam_break_3d and this side by side
+(A B A B); a ratio to a stored figure would mean nothing on a machine whose speed drifts.
 """
 import argparse
 import json
@@ -19,8 +19,6 @@ import sys
 import tempfile
 import time
 import tracemalloc
-
-PYSPH_PARTICLE_STEPS_PER_S = 240_000
 
 
 def main(argv=None) -> int:
@@ -55,7 +53,7 @@ def main(argv=None) -> int:
                      "wall_s": round(run.wall_s, 3), "first_step_s": round(first, 3),
                      "particle_steps_per_s": round(ps), "s_per_step": round(run.wall_s / run.wall_steps, 4),
                      "ns_per_particle_step": round(1e9 / ps, 1),
-                     "peak_bytes_per_particle": round(peak / n), "vs_pysph": round(ps / PYSPH_PARTICLE_STEPS_PER_S, 2),
+                     "peak_bytes_per_particle": round(peak / n),
                      "sim_time_s": run.t})
     info = {"benchmark": "dam-break-3d", "threads": numba.get_num_threads(), "cold_cache": args.cold,
             "numba": numba.__version__, "python": sys.version.split()[0], "runs": rows}
@@ -65,11 +63,11 @@ def main(argv=None) -> int:
     print(f"dam-break-3d, Wendland C2, h = 1.3 dp, symplectic; {info['threads']} threads, "
           f"numba {info['numba']}, {'cold' if args.cold else 'warm'} JIT cache")
     print(f"{'dp':>6} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
-          f"{'p-steps/s':>11} {'ns/p-step':>9} {'B/particle':>10} {'x PySPH':>8}")
+          f"{'p-steps/s':>11} {'ns/p-step':>9} {'B/particle':>10}")
     for r in rows:
         print(f"{r['dp']:>6g} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
               f"{r['first_step_s']:>10.2f} {r['particle_steps_per_s']:>11,} "
-              f"{r['ns_per_particle_step']:>9} {r['peak_bytes_per_particle']:>10} {r['vs_pysph']:>8}")
+              f"{r['ns_per_particle_step']:>9} {r['peak_bytes_per_particle']:>10}")
     return 0
 
 

@@ -65,8 +65,8 @@ def run_pysph(py: Path, dx: float, steps: int, threads: int) -> dict:
         took = re.search(r"Run took:\s*([0-9.eE+-]+)\s*secs", text)
         logs = list(Path(out).glob("*.log"))
         log = logs[0].read_text() if logs else ""
-        n = re.search(r"Total number of particles\s*:?\s*(\d+)", text + log) or \
-            re.search(r"[Nn]umber of particles\D*(\d+)", text + log)
+        # "No of particles:\n  fluid: ...\n  Total: N" (its log and its stdout)
+        n = re.search(r"No of particles:(?:.|\n)*?Total:\s*(\d+)", text + log)
     if took is None or n is None:
         raise RuntimeError(f"could not read PySPH's run time / particle count from: {text[-1500:]}")
     secs, particles = float(took.group(1)), int(n.group(1))
