@@ -291,3 +291,40 @@ def test_a_run_still_going_is_not_resumed(tmp_path, capsys):
     assert "the run finished" in capsys.readouterr().err
     (run_dir / "resume.lock").write_text(str(os.getpid()))  # another resume holds it
     assert main(["resume", str(run_dir)]) == 2
+
+
+def test_a_fluid_only_run_resumes_to_the_same_state(tmp_path):
+    """No body: the SPH service alone decides and saves; kill -9, resume, same particles."""
+    env = _env(tmp_path)
+    args = ["--set=sph.dp=0.1", "--set=time.end=3.0", "--set=checkpoint.every_steps=100",
+            "--set=time.output_every=0.05"]
+    ref = subprocess.run([sys.executable, "-m", "services.cli", "run", "dam-break-2d", *args,
+                          "--out", str(tmp_path / "ref")], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert ref.returncode == 0, ref.stderr
+    p = subprocess.Popen([sys.executable, "-m", "services.cli", "run", "dam-break-2d", *args,
+                          "--out", str(tmp_path / "cut")], env=env, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        run_dir = None
+        while time.monotonic() - t0 < 240 and p.poll() is None:
+            dirs = list((tmp_path / "cut").glob("dam-break-2d-*"))
+            if dirs and (checkpoint.committed(dirs[0], ["sph"]) or 0) >= 200:
+                run_dir = dirs[0]
+                break
+            time.sleep(0.05)
+        assert run_dir is not None, "no committed checkpoint before the end"
+    finally:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+    time.sleep(0.5)
+    res = subprocess.run([sys.executable, "-m", "services.cli", "resume", str(run_dir)], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    a = _step_channels(next((tmp_path / "ref").glob("dam-break-2d-*")))
+    b = _step_channels(run_dir)
+    for suffix in ("/sph/monitors", "/sph/particles"):
+        (sa, ma), (sb, mb) = a[suffix], b[suffix]
+        assert sa == sb and sa, suffix
+        assert all(_same(x, y) for x, y in zip(ma, mb)), suffix
