@@ -70,13 +70,25 @@ def _cmd_run(args) -> int:
     from .cosim.launcher import components_of, launch
     print(f"components: {', '.join(components_of(scene))} (separate processes over Zenoh)")
     res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline,
-                 router=args.router or "", tls=args.tls)
+                 router=args.router or "", tls=args.tls, tls_dir=args.tls_dir or "")
     return _report(res)
 
 
 def _check_deadline(cmd: str, deadline: float) -> None:
     if not (math.isfinite(deadline) and deadline > 0):
         raise SceneError(f"{cmd}: --deadline must be a positive number of seconds, got {deadline}")
+
+
+def _cmd_tls_init(args) -> int:
+    from .cosim.auth import init_tls_dir
+    try:
+        files = init_tls_dir(args.folder, args.host, args.listen)
+    except (FileExistsError, OSError) as e:
+        raise SceneError(f"tls init: {e}") from None
+    print(f"wrote {len(files)} files in {Path(args.folder).resolve()} (keys and passwords 0600)")
+    print(f"start your router with: zenohd -c {Path(args.folder).resolve() / 'router.json5'}")
+    print("then: ditch run SCENE --router tls/HOST:7447 --tls-dir " + str(Path(args.folder).resolve()))
+    return 0
 
 
 def _cmd_resume(args) -> int:
@@ -261,7 +273,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--tls", action="store_true",
                      help="every link of the run mutual TLS with certificates made for the run "
                           "(beside the per-service passwords and access control it always has)")
+    run.add_argument("--tls-dir", help="with --router tls/HOST:PORT: the folder `ditch tls init` "
+                                       "made (certificates and passwords of the components)")
     run.set_defaults(func=_cmd_run)
+    tl = sub.add_parser("tls", help="security for a Zenoh router of yours (runs across hosts)")
+    tlsub = tl.add_subparsers(dest="tls_command", required=True)
+    ti = tlsub.add_parser("init", help="write a CA, certificates and passwords for every "
+                                       "component, and router.json5 for zenohd")
+    ti.add_argument("folder")
+    ti.add_argument("--host", action="append", default=[],
+                    help="a name or address the router is reached by (repeatable)")
+    ti.add_argument("--listen", default="", help="the router's endpoint (default tls/0.0.0.0:7447)")
+    ti.set_defaults(func=_cmd_tls_init)
     res = sub.add_parser("resume", help="continue a run from its newest checkpoint "
                                         "(after a crash, a kill or a stop)")
     res.add_argument("run_dir", help="the run's folder, e.g. out/heli-drop-calm-r1a2b3c4d")

@@ -165,3 +165,44 @@ def test_a_stranger_cannot_touch_a_live_run_and_the_run_goes_on(tmp_path, tls):
     assert complete
     steps = [r.msg.step for r in recs if r.topic.endswith("/body/state")]
     assert steps == list(range(res.progress["steps"] + 1))
+
+
+def test_across_hosts_a_router_of_the_users_made_by_tls_init(tmp_path, capsys):
+    """`ditch tls init` writes what a user's zenohd needs; a run joins it with --router and
+    --tls-dir; a stranger cannot; a member publishes only on its own component's keys."""
+    import stat
+    from services.cli import main
+    folder = tmp_path / "sec"
+    port = transport.free_port()
+    endpoint = f"tls/127.0.0.1:{port}"
+    assert main(["tls", "init", str(folder), "--listen", endpoint]) == 0
+    assert stat.S_IMODE(folder.stat().st_mode) == 0o700
+    assert all(stat.S_IMODE((folder / f).stat().st_mode) == 0o600 for f in ("users", "sph.key"))
+    assert main(["tls", "init", str(folder)]) == 2  # never over an existing CA
+    capsys.readouterr()
+    router = zenoh.open(zenoh.Config.from_file(str(folder / "router.json5")))
+    heard = []
+    sub = router.declare_subscriber("ditch/**", lambda s: heard.append(str(s.key_expr)))
+    try:
+        with pytest.raises(zenoh.ZError):
+            _client(endpoint)
+        creds = auth.load_tls_dir(folder, ["body"])
+        body = _client(endpoint, "body", creds["body"]["password"], tls=creds["body"]["tls"])
+        try:
+            time.sleep(0.3)
+            body.put("ditch/rany/sph/progress", b"forged")
+            body.put("ditch/rany/body/state", b"own")
+            _settle(lambda: heard)
+            time.sleep(0.3)
+            assert heard == ["ditch/rany/body/state"]
+        finally:
+            body.close()
+        res = launch("floating-cube-2d", {"sph.dp": 1.0, "time.end": 0.2}, out_dir=str(tmp_path),
+                     quiet=True, router=endpoint, tls_dir=str(folder))
+        assert res.ok, res.message
+        recs, complete = records(res.log)
+        steps = [r.msg.step for r in recs if r.topic.endswith("/body/state")]
+        assert complete and steps == list(range(res.progress["steps"] + 1))
+    finally:
+        sub.undeclare()
+        router.close()

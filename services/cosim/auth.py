@@ -23,8 +23,13 @@ no key file exists). Access control then binds each subject to its user name and
 certificate's common name both. A link without a certificate of the run's CA is refused in the
 TLS handshake, before Zenoh's own.
 
-Across hosts (`ditch run --router`) the services join the user's router, whose security is that
-router's own configuration (TLS and usrpwd are configured there, not by us).
+Across hosts (`ditch run --router tls/HOST:PORT --tls-dir DIR`) the services join a Zenoh router
+of the user's, with the same three locks: `ditch tls init DIR --host HOST` writes a certificate
+authority, a router certificate naming HOST, a certificate and a password per component, and
+`router.json5`, a zenohd configuration that listens on TLS with mutual authentication, checks
+the passwords and applies the same access control for every run (`ditch/*/<component>/**`).
+The folder and its files are the user's alone (0700 / 0600); the launcher reads them and hands
+each service only its own key and password, through stdin.
 """
 import base64
 import datetime
@@ -44,10 +49,15 @@ def credentials(components) -> dict:
             for c in [LAUNCHER, *components]}
 
 
-def pki(components) -> dict:
-    """A run's certificates: {"ca": PEM, "router": (key PEM, cert PEM), component: (key, cert)}.
+COMPONENTS = ("recorder", "sph", "body", "rotor")   # every service a run may start
+
+
+def pki(components, hosts=(), server: str = LAUNCHER) -> dict:
+    """Certificates: {"ca": PEM, server: (key PEM, cert PEM), component: (key, cert)}; the
+    server's (a run's router: the launcher) is the one with server authentication.
     ECDSA P-256, valid from five minutes ago for seven days; the router's names localhost and
-    127.0.0.1, each service's is a client certificate with its component as common name."""
+    127.0.0.1 (and `hosts`, names or addresses), each service's is a client certificate with
+    its component as common name."""
     import ipaddress
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
@@ -79,12 +89,17 @@ def pki(components) -> dict:
                                        encipher_only=False, decipher_only=False), critical=True)
           .sign(ca_key, hashes.SHA256()))
     out = {"ca": ca.public_bytes(serialization.Encoding.PEM).decode()}
-    for cn in [LAUNCHER, *components]:
+    for cn in [server, *components]:
         key = ec.generate_private_key(ec.SECP256R1())
-        server = cn == LAUNCHER
-        alt = ([x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
-               if server else [x509.DNSName(cn)])
-        usage = ExtendedKeyUsageOID.SERVER_AUTH if server else ExtendedKeyUsageOID.CLIENT_AUTH
+        is_server = cn == server
+        def host_name(h):
+            try:
+                return x509.IPAddress(ipaddress.ip_address(h))
+            except ValueError:
+                return x509.DNSName(h)
+        alt = ([host_name(h) for h in ("localhost", "127.0.0.1", *hosts)] if is_server
+               else [x509.DNSName(cn)])
+        usage = ExtendedKeyUsageOID.SERVER_AUTH if is_server else ExtendedKeyUsageOID.CLIENT_AUTH
         cert = (builder(name(cn), key)
                 .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
                 .add_extension(x509.SubjectAlternativeName(alt), critical=False)
@@ -167,3 +182,82 @@ def secure_router(conf, run_id: str, creds: dict, certs: dict = None):
         forget()
         raise
     return forget
+
+
+# --- a TLS folder for a router of the user's (runs across hosts) ----------------------------
+
+def _write_private(path: str, text: str) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+
+
+def init_tls_dir(folder, hosts=(), listen: str = "") -> list:
+    """Write a run-independent security folder for a user's Zenoh router: ca.pem, <name>.key /
+    <name>.pem for the router ("launcher" is the launcher's client certificate) and every
+    component, `users` (name:password per component) and router.json5 (zenohd: TLS listen on
+    `listen`, default tls/0.0.0.0:7447, mutual TLS, the passwords, access control for any run).
+    Returns the files written. Refuses a folder that already holds a CA (it would orphan the
+    certificates handed out from it)."""
+    folder = os.path.abspath(folder)
+    os.makedirs(folder, mode=0o700, exist_ok=True)
+    os.chmod(folder, 0o700)
+    if os.path.exists(os.path.join(folder, "ca.pem")):
+        raise FileExistsError(f"{folder} already holds a certificate authority (ca.pem)")
+    # the router is the server; the launcher joins it as a client like every service
+    certs = pki([LAUNCHER, *COMPONENTS], hosts, server="router")
+    router_key, router_cert = certs["router"]
+    creds = credentials(COMPONENTS)
+    out = []
+
+    def put(name, text, private=True):
+        p = os.path.join(folder, name)
+        if private:
+            _write_private(p, text)
+        else:
+            with open(p, "w") as f:
+                f.write(text)
+        out.append(p)
+    put("ca.pem", certs["ca"], private=False)
+    put("router.key", router_key)
+    put("router.pem", router_cert, private=False)
+    for name in [LAUNCHER, *COMPONENTS]:
+        key, cert = certs[name]
+        put(f"{name}.key", key)
+        put(f"{name}.pem", cert, private=False)
+    put("users", "".join(f"{c}:{creds[c]['password']}\n" for c in [LAUNCHER, *COMPONENTS]))
+    acl = access_control("*", [LAUNCHER, *COMPONENTS], tls=True)
+    conf = {"mode": "router", "listen": {"endpoints": [listen or "tls/0.0.0.0:7447"]},
+            "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+            "transport": {"link": {"tls": {
+                "root_ca_certificate": os.path.join(folder, "ca.pem"),
+                "listen_private_key": os.path.join(folder, "router.key"),
+                "listen_certificate": os.path.join(folder, "router.pem"),
+                "enable_mtls": True}},
+                "auth": {"usrpwd": {"dictionary_file": os.path.join(folder, "users")}}},
+            "access_control": acl}
+    put("router.json5", json.dumps(conf, indent=2))
+    return out
+
+
+def load_tls_dir(folder, components) -> dict:
+    """{component: {"user", "password", "tls"}} for the launcher and `components`, from a
+    folder `init_tls_dir` wrote; raises ValueError naming what is missing."""
+    folder = os.path.abspath(folder)
+
+    def read(name):
+        try:
+            with open(os.path.join(folder, name)) as f:
+                return f.read()
+        except OSError as e:
+            raise ValueError(f"--tls-dir {folder}: cannot read {name} ({e.strerror}); make the "
+                             f"folder with `ditch tls init {folder}`") from None
+    ca = read("ca.pem")
+    users = dict(line.split(":", 1) for line in read("users").split() if ":" in line)
+    out = {}
+    for c in [LAUNCHER, *components]:
+        if c not in users:
+            raise ValueError(f"--tls-dir {folder}: no password for {c!r} in users")
+        out[c] = {"user": c, "password": users[c],
+                  "tls": tls_client(ca, read(f"{c}.key"), read(f"{c}.pem"))}
+    return out

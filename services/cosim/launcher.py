@@ -500,13 +500,16 @@ def run_metadata(scene: Scene, run_id: str) -> dict:
             **{f"version.{k}": v for k, v in versions().items()}}
 
 
-def router_config(router: str, run_id: str = "", creds: dict = None, certs: dict = None):
+def router_config(router: str, run_id: str = "", creds: dict = None, certs: dict = None,
+                  joined: dict = None):
     """(zenoh config of the launcher, endpoint the services connect to, cleanup after opening):
     the launcher hosts a router on a free loopback port, authenticated and access-controlled
     when creds are given, over mutual TLS with certs (services/cosim/auth.py), or joins the
-    user's router."""
+    user's router (with joined, `auth.load_tls_dir`'s credentials, as its "launcher")."""
     if router:
-        return transport.config(router=router), router, lambda: None
+        me = (joined or {}).get(auth.LAUNCHER, {})
+        return transport.config(router=router, auth=me or None, tls=me.get("tls")), router, \
+            lambda: None
     port = transport.free_port()
     where = transport.endpoint(port, tls=bool(certs))
     conf = transport.config(listen=[where], mode="router")
@@ -516,16 +519,20 @@ def router_config(router: str, run_id: str = "", creds: dict = None, certs: dict
 
 def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: float = 10.0,
            first_step_timeout_s: float = 300.0, router: str = "", stream=None,
-           quiet: bool = False, resume: "Resume" = None, tls: bool = False) -> RunResult:
+           quiet: bool = False, resume: "Resume" = None, tls: bool = False,
+           tls_dir: str = "") -> RunResult:
     """Run a scene as co-simulation processes; returns when the run has ended either way.
     resume: continue a run from its checkpoint instead (`resume_plan`; it keeps the run's tls).
-    tls: every link mutual TLS with certificates made for this run (services/cosim/auth.py)."""
+    tls: every link mutual TLS with certificates made for this run (services/cosim/auth.py).
+    tls_dir: with router, the folder of `ditch tls init` (certificates, passwords) to join it."""
     if resume is not None:
         tls = resume.tls
+    from ..scene import SceneError
     if tls and router:
-        from ..scene import SceneError
-        raise SceneError("run: --tls secures the launcher's own router; with --router the "
-                         "services join yours as it is configured (TLS is set up there)")
+        raise SceneError("run: --tls secures the launcher's own router; to join yours over TLS "
+                         "give --tls-dir (the folder `ditch tls init` made for it)")
+    if tls_dir and not router:
+        raise SceneError("run: --tls-dir is for joining a router of yours: give --router too")
     overrides = overrides or {}
     scene = load_scene(scene_name, overrides)  # a bad scene is refused before any process
     comps = components_of(scene)
@@ -557,7 +564,12 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
 
     creds = None if router else auth.credentials(comps)
     certs = auth.pki(comps) if tls else None
-    conf, connect, forget = router_config(router, run_id, creds, certs)
+    if tls_dir:
+        try:
+            creds = auth.load_tls_dir(tls_dir, comps)
+        except ValueError as e:
+            raise SceneError(f"run: {e}") from None
+    conf, connect, forget = router_config(router, run_id, creds, certs, creds if tls_dir else None)
     try:
         session = zenoh.open(conf)
     finally:
