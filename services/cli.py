@@ -80,14 +80,24 @@ def _check_deadline(cmd: str, deadline: float) -> None:
 
 
 def _cmd_tls_init(args) -> int:
-    from .cosim.auth import init_tls_dir
+    from .cosim.auth import TLS_DIR_DAYS, init_tls_dir
+    if args.listen and not args.listen.startswith("tls/"):
+        raise SceneError(f"tls init: --listen {args.listen}: the router must listen on tls/..."
+                         f" (its access control knows members by their certificates)")
+    if not args.host:
+        print("ditch: note: no --host: the router's certificate names only localhost and "
+              "127.0.0.1, so only clients on its own host can verify it", file=sys.stderr)
     try:
         files = init_tls_dir(args.folder, args.host, args.listen)
-    except (FileExistsError, OSError) as e:
+    except (OSError, ValueError) as e:
         raise SceneError(f"tls init: {e}") from None
-    print(f"wrote {len(files)} files in {Path(args.folder).resolve()} (keys and passwords 0600)")
-    print(f"start your router with: zenohd -c {Path(args.folder).resolve() / 'router.json5'}")
-    print("then: ditch run SCENE --router tls/HOST:7447 --tls-dir " + str(Path(args.folder).resolve()))
+    where = Path(args.folder).resolve()
+    port = (args.listen or "tls/0.0.0.0:7447").rsplit(":", 1)[-1]
+    host = args.host[0] if args.host else "localhost"
+    print(f"wrote {len(files)} files in {where} (keys and passwords 0600); certificates valid "
+          f"for {TLS_DIR_DAYS} days")
+    print(f"start your router with: zenohd -c {where / 'router.json5'}")
+    print(f"then: ditch run SCENE --router tls/{host}:{port} --tls-dir {where}")
     return 0
 
 

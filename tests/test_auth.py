@@ -206,3 +206,19 @@ def test_across_hosts_a_router_of_the_users_made_by_tls_init(tmp_path, capsys):
     finally:
         sub.undeclare()
         router.close()
+
+
+def test_a_bad_tls_folder_is_exit_2_naming_the_file(tmp_path, capsys):
+    from services.cli import main
+    folder = tmp_path / "sec"
+    assert main(["tls", "init", str(folder), "--host", "router.example", "--host", "[::1]"]) == 0
+    (folder / "body.key").chmod(0o600)
+    (folder / "body.key").write_text("not a key")
+    rc = main(["run", "floating-cube-2d", "--router", "tls/127.0.0.1:1", "--tls-dir", str(folder),
+               "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "body.key" in err and "Traceback" not in err, err
+    assert not (tmp_path / "out").exists()  # refused before any run folder is made
+    assert main(["tls", "init", str(tmp_path / "x"), "--listen", "tcp/0.0.0.0:7447"]) == 2
+    assert main(["run", "floating-cube-2d", "--tls-dir", str(folder)]) == 2  # no --router
+    assert "give --router" in capsys.readouterr().err

@@ -29,7 +29,10 @@ authority, a router certificate naming HOST, a certificate and a password per co
 `router.json5`, a zenohd configuration that listens on TLS with mutual authentication, checks
 the passwords and applies the same access control for every run (`ditch/*/<component>/**`).
 The folder and its files are the user's alone (0700 / 0600); the launcher reads them and hands
-each service only its own key and password, through stdin.
+each service only its own key and password, through stdin. One folder is one trust domain:
+every run on that router shares its certificates, so a member of one run could publish its own
+component's keys in another run there (give each project or team its own folder and router).
+The certificates are valid for TLS_DIR_DAYS; `ditch run` says when they have expired.
 """
 import base64
 import datetime
@@ -52,10 +55,10 @@ def credentials(components) -> dict:
 COMPONENTS = ("recorder", "sph", "body", "rotor")   # every service a run may start
 
 
-def pki(components, hosts=(), server: str = LAUNCHER) -> dict:
+def pki(components, hosts=(), server: str = LAUNCHER, days: float = 7.0) -> dict:
     """Certificates: {"ca": PEM, server: (key PEM, cert PEM), component: (key, cert)}; the
     server's (a run's router: the launcher) is the one with server authentication.
-    ECDSA P-256, valid from five minutes ago for seven days; the router's names localhost and
+    ECDSA P-256, valid from five minutes ago for `days`; the router's names localhost and
     127.0.0.1 (and `hosts`, names or addresses), each service's is a client certificate with
     its component as common name."""
     import ipaddress
@@ -73,7 +76,7 @@ def pki(components, hosts=(), server: str = LAUNCHER) -> dict:
         return (x509.CertificateBuilder().subject_name(subject).issuer_name(ca_name)
                 .public_key(key.public_key()).serial_number(x509.random_serial_number())
                 .not_valid_before(now - datetime.timedelta(minutes=5))
-                .not_valid_after(now + datetime.timedelta(days=7)))
+                .not_valid_after(now + datetime.timedelta(days=days)))
 
     def pem(key, cert):
         return (key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
@@ -94,9 +97,9 @@ def pki(components, hosts=(), server: str = LAUNCHER) -> dict:
         is_server = cn == server
         def host_name(h):
             try:
-                return x509.IPAddress(ipaddress.ip_address(h))
+                return x509.IPAddress(ipaddress.ip_address(h.strip("[]")))
             except ValueError:
-                return x509.DNSName(h)
+                return x509.DNSName(h.encode("idna").decode("ascii"))
         alt = ([host_name(h) for h in ("localhost", "127.0.0.1", *hosts)] if is_server
                else [x509.DNSName(cn)])
         usage = ExtendedKeyUsageOID.SERVER_AUTH if is_server else ExtendedKeyUsageOID.CLIENT_AUTH
@@ -186,8 +189,12 @@ def secure_router(conf, run_id: str, creds: dict, certs: dict = None):
 
 # --- a TLS folder for a router of the user's (runs across hosts) ----------------------------
 
+TLS_DIR_DAYS = 3 * 365   # a `tls init` folder's certificates (a run's own: 7 days)
+
+
 def _write_private(path: str, text: str) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    """A new file only this user can read (never through a link, never an old file's mode)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
     with os.fdopen(fd, "w") as f:
         f.write(text)
 
@@ -200,12 +207,19 @@ def init_tls_dir(folder, hosts=(), listen: str = "") -> list:
     Returns the files written. Refuses a folder that already holds a CA (it would orphan the
     certificates handed out from it)."""
     folder = os.path.abspath(folder)
-    os.makedirs(folder, mode=0o700, exist_ok=True)
-    os.chmod(folder, 0o700)
-    if os.path.exists(os.path.join(folder, "ca.pem")):
-        raise FileExistsError(f"{folder} already holds a certificate authority (ca.pem)")
+    if os.path.exists(folder) and os.listdir(folder):
+        raise FileExistsError(f"{folder} is not empty (a tls folder is made new, and never over "
+                              f"a certificate authority already handed out)")
+    hosts = [h for h in hosts if h.strip()]
+    for h in hosts:
+        try:
+            h.strip("[]").encode("idna")
+        except UnicodeError:
+            raise ValueError(f"--host {h!r} is not a host name or address") from None
     # the router is the server; the launcher joins it as a client like every service
-    certs = pki([LAUNCHER, *COMPONENTS], hosts, server="router")
+    certs = pki([LAUNCHER, *COMPONENTS], hosts, server="router", days=TLS_DIR_DAYS)
+    os.makedirs(folder, mode=0o700, exist_ok=True)
+    os.chmod(folder, 0o700)  # a folder we made, or an empty one given to us
     router_key, router_cert = certs["router"]
     creds = credentials(COMPONENTS)
     out = []
@@ -215,7 +229,7 @@ def init_tls_dir(folder, hosts=(), listen: str = "") -> list:
         if private:
             _write_private(p, text)
         else:
-            with open(p, "w") as f:
+            with open(p, "x") as f:
                 f.write(text)
         out.append(p)
     put("ca.pem", certs["ca"], private=False)
@@ -245,19 +259,43 @@ def load_tls_dir(folder, components) -> dict:
     folder `init_tls_dir` wrote; raises ValueError naming what is missing."""
     folder = os.path.abspath(folder)
 
+    from cryptography import x509
+    from cryptography.hazmat.primitives import serialization
+
     def read(name):
         try:
-            with open(os.path.join(folder, name)) as f:
+            with open(os.path.join(folder, name), encoding="utf-8") as f:
                 return f.read()
-        except OSError as e:
-            raise ValueError(f"--tls-dir {folder}: cannot read {name} ({e.strerror}); make the "
-                             f"folder with `ditch tls init {folder}`") from None
-    ca = read("ca.pem")
+        except (OSError, UnicodeError) as e:
+            raise ValueError(f"--tls-dir {folder}: cannot read {name} "
+                             f"({getattr(e, 'strerror', None) or e}); make the folder with "
+                             f"`ditch tls init {folder}`") from None
+
+    def cert(name):
+        text = read(name)
+        try:
+            c = x509.load_pem_x509_certificate(text.encode())
+        except ValueError as e:
+            raise ValueError(f"--tls-dir {folder}: {name} is not a PEM certificate ({e})") from None
+        if c.not_valid_after_utc < datetime.datetime.now(datetime.timezone.utc):
+            raise ValueError(f"--tls-dir {folder}: {name} expired on {c.not_valid_after_utc:%Y-%m-%d}"
+                             f"; make a new folder with `ditch tls init` and restart the router")
+        return text
+
+    def key(name):
+        text = read(name)
+        try:
+            serialization.load_pem_private_key(text.encode(), password=None)
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"--tls-dir {folder}: {name} is not an unencrypted PEM private key "
+                             f"({e})") from None
+        return text
+    ca = cert("ca.pem")
     users = dict(line.split(":", 1) for line in read("users").split() if ":" in line)
     out = {}
     for c in [LAUNCHER, *components]:
-        if c not in users:
+        if not users.get(c):
             raise ValueError(f"--tls-dir {folder}: no password for {c!r} in users")
         out[c] = {"user": c, "password": users[c],
-                  "tls": tls_client(ca, read(f"{c}.key"), read(f"{c}.pem"))}
+                  "tls": tls_client(ca, key(f"{c}.key"), cert(f"{c}.pem"))}
     return out

@@ -128,6 +128,7 @@ def _work(part) -> None:
         state, k, t, next_frame = checkpoint.restore_body(arrays), resume, info["t"], info["next_frame"]
     while True:
         if cut:  # the SPH service chose this step for a checkpoint (on the loads of k - 1)
+            frames.wait_sent()  # the frames of the steps before the cut are on their way
             try:
                 _, size, secs = checkpoint.save(run_dir, k, "body", checkpoint.body_state(state),
                                                 {"t": t, "next_frame": next_frame})

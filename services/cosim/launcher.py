@@ -69,7 +69,7 @@ def _is_our_service(pid) -> bool:
 def resume_plan(run_dir) -> Resume:
     """How to continue the run in run_dir from its newest committed checkpoint; raises
     checkpoint.CheckpointError saying what is missing or why not. Takes the folder's resume
-    lock (released by `launch`, or here on a refusal)."""
+    lock (`release` gives it up)."""
     from .logfile import _Scan
     run_dir = Path(run_dir)
     for f in (SCENE_FILE, RUN_FILE):
@@ -129,6 +129,8 @@ def _lock(run_dir: Path) -> None:
         except FileExistsError:
             try:
                 holder = int(path.read_text() or 0)
+                if holder <= 0:  # empty: its writer died between create and write
+                    raise ValueError
                 os.kill(holder, 0)
             except (OSError, ValueError):
                 path.unlink(missing_ok=True)  # stale
@@ -533,6 +535,12 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
                          "give --tls-dir (the folder `ditch tls init` made for it)")
     if tls_dir and not router:
         raise SceneError("run: --tls-dir is for joining a router of yours: give --router too")
+    joined = None
+    if tls_dir:  # checked before anything is written
+        try:
+            joined = auth.load_tls_dir(tls_dir, components_of(load_scene(scene_name, overrides)))
+        except ValueError as e:
+            raise SceneError(f"run: {e}") from None
     overrides = overrides or {}
     scene = load_scene(scene_name, overrides)  # a bad scene is refused before any process
     comps = components_of(scene)
@@ -564,14 +572,16 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
 
     creds = None if router else auth.credentials(comps)
     certs = auth.pki(comps) if tls else None
-    if tls_dir:
-        try:
-            creds = auth.load_tls_dir(tls_dir, comps)
-        except ValueError as e:
-            raise SceneError(f"run: {e}") from None
-    conf, connect, forget = router_config(router, run_id, creds, certs, creds if tls_dir else None)
+    if joined:
+        creds = joined
+    conf, connect, forget = router_config(router, run_id, creds, certs, joined)
     try:
         session = zenoh.open(conf)
+    except zenoh.ZError as e:
+        what = f"join the router {router}" if router else "open the run's router"
+        hint = (" (check --tls-dir: its CA, the launcher's certificate and password, and the "
+                "router's host name)") if tls_dir else ""
+        raise SceneError(f"run: cannot {what}: {str(e).split(' at /')[0]}{hint}") from None
     finally:
         forget()  # the router has read its users: the file goes
     mon = Monitor(session, run_id)
@@ -599,7 +609,8 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         rec = stack.procs.get("recorder", (None, None))[0]
         clean = final and rec is not None and rec.returncode == 0
         with mon.lock:
-            upto = max(mon.last.values()) if clean else mon.flushed - 1
+            heard = max(*mon.last.values(), mon.progress.step if mon.progress else -1)
+            upto = heard if clean else mon.flushed - 1
             frames = None if clean else mon.flushed_frames
         try:
             committed[0] = checkpoint.commit(run_dir, saving, committed[0], upto, frames)

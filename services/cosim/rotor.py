@@ -35,7 +35,7 @@ def _work(part) -> None:
                 print(f"rotor: checkpoint of step {k}: {size} bytes in {secs:.3f} s", flush=True)
             except OSError as e:
                 print(f"rotor: WARNING: checkpoint of step {k} not written: {e}", flush=True)
-        level = surfaces.take(k, first if k == 0 else deadline).level
+        level = surfaces.take(k, first if k == k0 else deadline).level
         f, m = wrench(s.sim_time, s, level)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),
                                              moment=schemas.vec3(m), source="rotor")))
