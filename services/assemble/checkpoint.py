@@ -77,28 +77,37 @@ def save(run_dir, step: int, component: str, arrays: dict, info: dict) -> tuple:
     return path, size, time.perf_counter() - t0
 
 
-def load(run_dir, step: int, component: str) -> tuple:
-    """(arrays, info) of one service's checkpoint file."""
+def save_or_warn(run_dir, step: int, component: str, arrays: dict, info: dict) -> bool:
+    """save(), said in the service's log: a failure to write (a full disk, a value a checkpoint
+    cannot hold) costs that checkpoint, not the run. True when it was written."""
+    try:
+        _, size, secs = save(run_dir, step, component, arrays, info)
+    except (OSError, ValueError, TypeError) as e:
+        print(f"{component}: WARNING: checkpoint of step {step} not written: {e}", flush=True)
+        return False
+    t = f" (t = {info['t']:.6g} s)" if "t" in info else ""
+    print(f"{component}: checkpoint of step {step}{t}: {size} bytes in {secs:.3f} s", flush=True)
+    return True
+
+
+def load(run_dir, step: int, component: str, arrays: bool = True) -> tuple:
+    """(arrays, info) of one service's checkpoint file; arrays=False leaves them on disk (npz
+    members load lazily) and gives ({}, info)."""
     path = step_dir(run_dir, step) / f"{component}.npz"
     try:
         with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files if k != "__info__"}
+            data = {k: z[k] for k in z.files if k != "__info__"} if arrays else {}
             info = json.loads(str(z["__info__"]), object_hook=_decode)
     except Exception as e:  # missing, cut short (a bad zip), not ours
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
     if info.get("step") != step:
         raise CheckpointError(f"{path}: holds step {info.get('step')}, expected {step}")
-    return arrays, info
+    return data, info
 
 
 def load_info(run_dir, step: int, component: str) -> dict:
-    """Only the info of a checkpoint file (the arrays stay on disk: npz members load lazily)."""
-    path = step_dir(run_dir, step) / f"{component}.npz"
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return json.loads(str(z["__info__"]), object_hook=_decode)
-    except Exception as e:
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__}: {e})") from None
+    """Only the info of a checkpoint file."""
+    return load(run_dir, step, component, arrays=False)[1]
 
 
 def discard_after(run_dir, step: int) -> None:

@@ -129,13 +129,8 @@ def _work(part) -> None:
     while True:
         if cut:  # the SPH service chose this step for a checkpoint (on the loads of k - 1)
             frames.wait_sent()  # the frames of the steps before the cut are on their way
-            try:
-                _, size, secs = checkpoint.save(run_dir, k, "body", checkpoint.body_state(state),
-                                                {"t": t, "next_frame": next_frame})
-                print(f"body: checkpoint of step {k} (t = {t:.6g} s): {size} bytes in "
-                      f"{secs:.3f} s", flush=True)
-            except OSError as e:  # a full disk costs a checkpoint, not the run
-                print(f"body: WARNING: checkpoint of step {k} not written: {e}", flush=True)
+            checkpoint.save_or_warn(run_dir, k, "body", checkpoint.body_state(state),
+                                    {"t": t, "next_frame": next_frame})
         pub.put(schemas.encode(state_message(k, t, state, cut)))
         if acc_pub is not None:
             a = rigid_body.point_acceleration(state, points)

@@ -29,12 +29,8 @@ def _work(part) -> None:
     while True:
         s = states.take(k, first if k == k0 else deadline)
         if s.checkpoint and run_dir and k != k0:  # state k begins a checkpointed step
-            try:
-                _, size, secs = checkpoint.save(run_dir, k, "rotor", {},
-                                                {"model_state": save_rotor(wrench.model)})
-                print(f"rotor: checkpoint of step {k}: {size} bytes in {secs:.3f} s", flush=True)
-            except OSError as e:
-                print(f"rotor: WARNING: checkpoint of step {k} not written: {e}", flush=True)
+            checkpoint.save_or_warn(run_dir, k, "rotor", {},
+                                    {"model_state": save_rotor(wrench.model)})
         level = surfaces.take(k, first if k == k0 else deadline).level
         f, m = wrench(s.sim_time, s, level)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),

@@ -243,14 +243,8 @@ def _work(part) -> None:
                     wait_s=links[0].wait_s if links else 0.0,
                     frames=frames.asked + frames0, frames_dropped=frames.dropped + dropped0,
                     frames_sent_segment=frames.sent)
-        try:
-            path, size, secs = checkpoint.save(run_dir, run.step, "sph", arrays, info)
-        except (OSError, ValueError, TypeError) as e:  # a full disk costs a checkpoint, not the run
-            print(f"sph: WARNING: checkpoint of step {run.step} not written: {e}", flush=True)
-            return
-        print(f"sph: checkpoint of step {run.step} (t = {run.t:.6g} s): {size} bytes in "
-              f"{secs:.3f} s", flush=True)
-        report(run)  # a slow save is activity, not a missed deadline
+        if checkpoint.save_or_warn(run_dir, run.step, "sph", arrays, info):
+            report(run)  # a slow save is activity, not a missed deadline
 
     def on_step(run):
         if probes is not None:
