@@ -64,7 +64,7 @@ def _cmd_run(args) -> int:
         run = run_scene(scene)
         print(summary(run))
         print(monitor_line(*run.stats["monitors"]))
-        for b in run.bodies:
+        for b in run.bodies[:len(scene.bodies)]:  # then a wave maker's paddle, if any
             print(f"body        x = {b.state.x.round(4).tolist()} m, v = {b.state.v.round(4).tolist()} m/s")
         return 0
     from .cosim.launcher import components_of, launch

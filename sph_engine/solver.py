@@ -23,6 +23,7 @@ from .kinds import FLUID, kind_name
 from .neighbours import (Grid, cell_index, counting_sort, gather, gather_rows, make_grid,
                          mark_fluid_cells)
 from .mdbc import make_boundary_density
+from .wavemaker import damp_zone
 from .options import (BODY_BC, CONTINUITY, DIFFUSION, NEIGHBOURS, VISCOSITY,
                       SPHOptions)
 from .particles import Particles
@@ -93,10 +94,11 @@ class Run:
     boundary_density: Callable = None  # mDBC pass (mdbc.py), None with plain DBC
     boundary_geometry: tuple = ()      # mDBC: (normals (dim, npid), depth (npid,)) by pid
     next_output: float = 0.0           # time of the next output (advance keeps it)
+    damping: tuple = ()                # damping zone (x0, x1, sigma_max) (wavemaker.py), or ()
 
 
 def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
-            boundary_geometry=None) -> Run:
+            boundary_geometry=None, damping=()) -> Run:
     """Set up a run on the domain box [lo, hi] (particles outside it stop the run).
     bodies: BodyLink objects whose particles are in p (kind BODY, pids from first_pid). The
     engine talks to each body only through this duck-typed interface (services/assemble/link.py
@@ -112,7 +114,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
     fluid_box: (lo, hi) fluid particles must stay in (the tank interior); default the domain.
     boundary_geometry: with mDBC, (normals (dim, npid), depth (npid,)) indexed by pid: wall
     normals and every boundary particle's depth below the surface (body normals come from the
-    bodies)."""
+    bodies).
+    damping: (x0, x1, sigma_max) of a damping zone (wavemaker.damp_zone), () for none."""
     n, dim = p.n, p.dim
     if dim != opts.dim or len(opts.gravity) != dim:
         raise ValueError(f"particles are {dim}D but options say dim={opts.dim}, "
@@ -149,7 +152,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
               wrench_scratch=tuple(np.zeros((3 if dim == 2 else 6, b.geometry.n)) for b in bodies),
               boundary_density=make_boundary_density(dim, kid, opts.reach) if mdbc else None,
               boundary_geometry=tuple(np.ascontiguousarray(a, float) for a in boundary_geometry)
-              if mdbc else ())
+              if mdbc else (),
+              damping=tuple(float(v) for v in damping))
     place_bodies(run)
     check(run)
     return run
@@ -250,6 +254,8 @@ def step(run: Run) -> float:
     predictor(p, rates(w), State(w.pos_h, w.vel_h, w.rho_h), run.gravity, o.rho0, dt)
     forces(run, w.pos_h, w.vel_h, w.rho_h)
     corrector(p, rates(w), w.rho_h, run.gravity, o.rho0, dt)
+    if run.damping:
+        damp_zone(p.pos, p.vel, p.kind, *run.damping, dt)
     if run.bodies:
         couple_bodies(run, dt)  # loads at n+1/2 -> body pose at n+1
         place_bodies(run)

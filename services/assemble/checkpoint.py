@@ -248,6 +248,9 @@ def restore_fluid(run, arrays: dict, info: dict, where: str = "checkpoint") -> N
             w[:] = arrays[f"wrench{i}"]
     for k in _RUN_CLOCKS:
         setattr(run, k, type(getattr(run, k))(info[k]))
+    for b in run.bodies:  # links whose pose is a function of time (wave makers)
+        if hasattr(b, "resume_at"):
+            b.resume_at(run.t)
 
 
 _BODY_FIELDS = ("x", "q", "v", "omega", "acc", "alpha")

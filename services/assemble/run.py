@@ -14,6 +14,7 @@ from ..scene import Scene, wall_layers
 from .bodies import kinematics_of, rigid_body_of
 from .link import InProcessBody, pose_in_dim
 from .rotor import rotor_of, rotor_probe
+from . import waves
 
 
 def body_particles(cfg, scene: Scene, layers: int, state0):
@@ -33,7 +34,7 @@ def add_bodies(scene: Scene, p: Particles, link_factory=None):
     links = []
     parts = [p]
     keep = np.ones(p.n, bool)
-    next_pid = p.n
+    next_pid = int(p.pid.max()) + 1
     fluid = p.kind == FLUID
     for cfg in scene.bodies:
         body, state = rigid_body_of(cfg, scene.dim)
@@ -79,20 +80,31 @@ def build_run(scene: Scene, link_factory=None) -> Run:
     g = float(np.linalg.norm(o.gravity))
     p = make_particles(scene.tank_size, [(b.min, b.max) for b in scene.fluid], o.dp,
                        scene.wall_layers, o.rho0, o.c0, o.gamma, g, scene.boundary.fill)
+    w = scene.waves
+    beach = None
+    if w is not None and w.start == "waves":
+        p = waves.lay_wave_field(scene, p)
+    if w is not None and w.beach:
+        p, beach = waves.add_beach(scene, p)
     links = []
     if scene.bodies:
         p, links = add_bodies(scene, p, link_factory)
+    if w is not None:  # the paddle's link after the bodies': body k is still links[k]
+        plate, maker = waves.paddle(scene, int(p.pid.max()) + 1)
+        p = waves._concat([p, plate])
+        links.append(maker)
     lo, hi = scene.domain()
     # fluid may not go more than dp/2 into a wall or the floor (the wall surface is the tank's)
     f_lo = [-0.5 * o.dp] * scene.dim
     f_hi = [s + 0.5 * o.dp for s in scene.tank_size[:-1]] + [hi[-1]]
-    ghosts = boundary_geometry(scene, p, links) if o.ghost_boundary else None
-    return prepare(p, o, lo, hi, bodies=links, fluid_box=(f_lo, f_hi), boundary_geometry=ghosts)
+    ghosts = boundary_geometry(scene, p, links, beach) if o.ghost_boundary else None
+    return prepare(p, o, lo, hi, bodies=links, fluid_box=(f_lo, f_hi), boundary_geometry=ghosts,
+                   damping=w.damping if w is not None else ())
 
 
-def boundary_geometry(scene: Scene, p, links):
+def boundary_geometry(scene: Scene, p, links, beach=None):
     """mDBC ghost geometry by pid: wall normals (body normals rotate with the bodies) and every
-    boundary particle's depth below its surface along the normal."""
+    boundary particle's depth below its surface along the normal; a beach's from its slope."""
     from sph_engine.mdbc import wall_geometry
     npid = int(p.pid.max()) + 1
     normals, depth = np.zeros((scene.dim, npid)), np.zeros(npid)
@@ -101,4 +113,11 @@ def boundary_geometry(scene: Scene, p, links):
     for cfg, link in zip(scene.bodies, links):
         g = link.geometry
         depth[g.first_pid + np.arange(g.n)] = cfg.shape.depth(g.offsets, g.normals)
+    if scene.waves is not None:
+        g = links[-1].geometry
+        depth[g.first_pid + np.arange(g.n)] = waves.depth_of_paddle(scene, links[-1])
+    if beach is not None:
+        first, bn, bd = beach
+        ids = first + np.arange(bd.size)
+        normals[:, ids], depth[ids] = bn, bd
     return normals, depth

@@ -73,6 +73,9 @@ def plot(path, out_dir) -> list:
     out.mkdir(parents=True, exist_ok=True)
     files = [f for f in [plot_particles(recs, out / "particles.png")] if f is not None]
     files += plot_probes(recs, out)
+    scene = _scene_or_none(path)
+    if scene is not None and scene.waves is not None:
+        files += plot_waves(recs, out, scene, h)
     if "t" not in h:
         if not files:
             raise ValueError(f"{path}: neither body states nor particle frames; nothing to plot")
@@ -112,6 +115,88 @@ def plot(path, out_dir) -> list:
     history("forces.png", "vertical force [kN] (2D: per m depth)",
             [(h[f"{n}_t"], h[f"{n}_force"][:, 2] / 1e3, label)
              for n, label in (("sph", "fluid"), ("rotor", "rotor")) if f"{n}_t" in h])
+    return files
+
+
+def _scene_or_none(path):
+    from .read import LogError, scene_of
+    try:
+        return scene_of(path)
+    except (LogError, ValueError):  # an old log, or a scene that no longer loads: no extras
+        return None
+
+
+def wave_theory(scene, x, t):
+    """The regular wave's surface at x (from the tank origin) over times t: Stokes II (the
+    linear wave plus its bound second harmonic) with the phase of linear wave-maker theory,
+    NaN before the fully ramped train can have arrived (a tank started still)."""
+    from sph_engine import waves as wv
+    w = scene.waves
+    wave = w.wave
+    th = wave.k * (x - w.position) - wave.omega * t + w.paddle_phase
+    a2 = wv.bound_second_harmonic(wave.height, wave.k, wave.depth)
+    eta = 0.5 * wave.height * np.cos(th) + a2 * np.cos(2 * th)
+    if w.start != "waves":
+        arrive = w.ramp * wave.period + (x - w.position) / wave.group_velocity
+        eta = np.where(t >= arrive, eta, np.nan)
+    return eta
+
+
+def plot_waves(recs, out, scene, h) -> list:
+    """A wave scene's extras: the gauges above the still level with the theory line (dashed),
+    the space-time picture of the surface when the gauges form a row along x, and the body's
+    heave, surge, pitch and roll (the paper's Fig. 19)."""
+    import matplotlib.pyplot as plt
+    files = []
+    table = probe_table(recs, "/sph/wave_gauges")
+    w = scene.waves
+    if table is not None:
+        t, _, names, cols = table
+        eta = cols["level"] - w.depth
+        xs = np.array([p.x for p in by_topic(recs, "/sph/wave_gauges")[0].msg.positions])
+        fig, ax = plt.subplots(figsize=(8, 4))
+        show = np.linspace(0, len(names) - 1, min(len(names), 4)).round().astype(int)
+        for j, c in zip(show, ("C0", "C1", "C2", "C3")):
+            ax.plot(t, eta[:, j], c, lw=1, label=f"{names[j]} (x = {xs[j]:.3g} m)")
+            if w.regular:
+                ax.plot(t, wave_theory(scene, xs[j], t), c + "--", lw=0.8)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("elevation above still water [m]")
+        ax.set_title("wave gauges" + (" (dashed: Stokes II theory)" if w.regular else ""))
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / "wave_theory.png", dpi=110)
+        plt.close(fig)
+        files.append(out / "wave_theory.png")
+        order = np.argsort(xs)
+        if np.unique(xs.round(9)).size >= 6:
+            fig, ax = plt.subplots(figsize=(7, 5))
+            lim = 0.6 * (w.wave.height if w.regular else np.nanmax(np.abs(eta)))
+            m = ax.pcolormesh(xs[order], t, eta[:, order], shading="nearest", cmap="RdBu_r",
+                              vmin=-lim, vmax=lim)
+            fig.colorbar(m, ax=ax, label="elevation [m]")
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("time [s]")
+            ax.set_title("surface elevation along the gauges (space-time)")
+            fig.tight_layout()
+            fig.savefig(out / "wave_space_time.png", dpi=110)
+            plt.close(fig)
+            files.append(out / "wave_space_time.png")
+    if "t" in h:
+        fig, ax = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+        x0 = h["x"][0]
+        for a, y, label in zip(ax, (h["x"][:, 2] - x0[2], h["x"][:, 0] - x0[0], h["pitch"], h["roll"]),
+                               ("heave [m]", "surge [m]", "pitch [deg]", "roll [deg]")):
+            a.plot(h["t"], y, lw=1)
+            a.set_ylabel(label)
+            a.grid(alpha=0.3)
+        ax[0].set_title("body motion in waves (surge > 0: towards the far end)")
+        ax[-1].set_xlabel("time [s]")
+        fig.tight_layout()
+        fig.savefig(out / "motion.png", dpi=110)
+        plt.close(fig)
+        files.append(out / "motion.png")
     return files
 
 

@@ -15,6 +15,9 @@ turns them back into TOML. Built-in scenes live in `services/scene/scenes/*.toml
                 position; [[probes.section]] name, body, axis, min, max
     [time]      end, output_every
     [checkpoint] every_steps, every_minutes (co-simulation runs; `ditch resume` continues one)
+    [waves]     maker = "piston" | "flap"; height and period (or wavelength), or sea_state and
+                scale, or file; position, ramp, order, phase or crest, start; absorber =
+                "damping" | "beach" | "none", damping = {...}, beach = {...} (WavesConfig)
 """
 import math
 from dataclasses import dataclass
@@ -144,6 +147,66 @@ class CheckpointConfig:
 
 
 @dataclass(frozen=True)
+class WavesConfig:
+    """A wave maker at the low-x end of the tank and an absorber at the other
+    (sph_engine/waves.py, wavemaker.py). The wave is given by height and period (or wavelength),
+    by a WMO sea state at a Froude model scale, or by the paddle's stroke as a time series."""
+    maker: str = "piston"         # "piston" or "flap" (hinged on the floor)
+    height: float = 0.0           # H [m]
+    period: float = 0.0           # T [s] (or length)
+    length: float = 0.0           # L [m]
+    sea_state: int = 0            # WMO sea state code (1-8), with scale and steepness
+    scale: float = 1.0            # Froude model scale 1:scale
+    steepness: float = 0.0        # H/L of a sea state's wave (0: the paper's 0.1)
+    file: str = ""                # CSV rows (t [s], X [m]): the stroke at the still water level
+    series: tuple = ()            # ... its rows, read at parse time
+    position: float = 0.0         # x of the paddle's face at rest [m] (the water's left end)
+    ramp: float = 2.0             # periods of the smooth start (regular waves)
+    order: int = 1                # 2: Madsen's second-order piston motion
+    phase: float = 0.0            # phi [rad]: eta = H/2 cos(k (x - position) - w t + phi)
+    crest: tuple = ()             # (x, t): the phase that puts a crest at x at time t
+    start: str = "still"          # "still" water, or "waves": the linear wave field everywhere
+    absorber: str = "damping"     # "damping", "beach" or "none"
+    damping: tuple = ()           # (start, end, strength [1/s]) of the damping zone
+    beach: tuple = ()             # (start, slope) of the beach
+    depth: float = 0.0            # still water depth [m] (the water's top; resolved)
+    g: float = 9.81               # [m/s^2] (resolved from gravity)
+
+    @property
+    def regular(self) -> bool:
+        return not self.series
+
+    @property
+    def wave(self):
+        """The regular wave (sph_engine.waves.RegularWave), None for a time series."""
+        from sph_engine import waves
+        if self.series:
+            return None
+        if self.sea_state:
+            return waves.sea_state_wave(self.sea_state, self.scale, self.depth, self.g,
+                                        self.steepness or waves.DEFAULT_STEEPNESS)
+        return waves.regular_wave(self.height, self.depth, self.g, period=self.period or None,
+                                  length=self.length or None)
+
+    @property
+    def paddle_phase(self) -> float:
+        from sph_engine import waves
+        if self.crest and self.series == ():
+            return waves.crest_phase(self.wave, self.position, *self.crest)
+        return self.phase
+
+    def stroke(self):
+        """The paddle's stroke X(t) (sph_engine.waves.Stroke)."""
+        from sph_engine import waves
+        if self.series:
+            rows = [list(r) for r in self.series]
+            return waves.series_stroke([r[0] for r in rows], [r[1] for r in rows])
+        # a tank started with the wave in it needs no ramp: the paddle joins the wave's motion
+        return waves.regular_stroke(self.wave, self.maker, self.paddle_phase,
+                                    0.0 if self.start == "waves" else self.ramp, self.order)
+
+
+@dataclass(frozen=True)
 class RotorConfig:
     """A rotor acting on the (first) body: a model (built-in name, entry-point name or
     module:Class), its parameters, and the hub offset from the CG in body axes [m]."""
@@ -171,6 +234,7 @@ class Scene:
     rotor: Optional["RotorConfig"] = None
     probes: Probes = Probes()
     checkpoint: CheckpointConfig = CheckpointConfig()
+    waves: Optional[WavesConfig] = None
 
     @property
     def dim(self) -> int:

@@ -38,7 +38,7 @@ _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_mi
              "end", "output_every", "nu"}
 _NON_NEGATIVE = {"delta", "alpha", "xsph"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
-             "domain_top", "body", "rotor", "probes", "checkpoint"}
+             "domain_top", "body", "rotor", "probes", "checkpoint", "waves"}
 
 
 def _err(src, path, msg):
@@ -155,7 +155,7 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
     # default c0: 10x the largest expected speed, the free-fall speed from the highest fluid
     speed_max = sph.pop("speed_max", math.sqrt(2.0 * g_mag * top) if g_mag > 0 else 1.0)
     sph.setdefault("c0", 10.0 * speed_max)
-    if bodies:
+    if bodies or "waves" in data:  # a wave maker's paddle is a boundary body too
         sph.update(body_boundary=boundary.body, still_water_level=top, water_depth=top)
     sph["boundary_method"] = boundary.method
     try:
@@ -181,6 +181,11 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
                   time=time_cfg, domain_top=domain_top, source=src, bodies=bodies, rotor=rotor)
     scene = dataclasses.replace(scene, probes=_parse_probes(src, data.get("probes"), scene),
                                 checkpoint=_parse_checkpoint(src, data.get("checkpoint")))
+    if "waves" in data:
+        from .parse_waves import parse_waves
+        scene = dataclasses.replace(scene, waves=parse_waves(
+            src, data["waves"], tank_size=size, fluid=scene.fluid, dp=opts.dp,
+            wall_layers=scene.wall_layers, t_end=time_cfg.end, g=g_mag, base=_base_dir(src)))
     check_memory(scene)
     return scene
 

@@ -27,6 +27,8 @@ def scene_to_dict(scene: Scene) -> dict:
         out["rotor"] = {"model": scene.rotor.model, "hub": list(scene.rotor.hub)} | scene.rotor.param_dict
     if scene.bodies:
         out["body"] = [body_dict(b) for b in scene.bodies]
+    if scene.waves is not None:
+        out["waves"] = waves_dict(scene.waves)
     if scene.checkpoint != type(scene.checkpoint)():
         out["checkpoint"] = dataclasses.asdict(scene.checkpoint)
     if scene.probes:
@@ -37,6 +39,28 @@ def scene_to_dict(scene: Scene) -> dict:
                 out["probes"][key] = [{k: _plain(v) for k, v in dataclasses.asdict(x).items()
                                        if not ((k == "body" and v == -1) or (k == "offset" and v == 0.0))}
                                       for x in items]
+    return out
+
+
+_WAVE_INPUT = {"height": ("height", "period", "length"), "sea_state": ("sea_state", "scale", "steepness"),
+               "file": ("file",)}
+
+
+def waves_dict(w) -> dict:
+    """The [waves] keys as given (the wave's form, its options that differ from the defaults)
+    and the absorber's resolved zone."""
+    from .model import WavesConfig
+    form = "file" if w.series else "sea_state" if w.sea_state else "height"
+    out = {"maker": w.maker, "position": w.position}
+    out |= {k: getattr(w, k) for k in _WAVE_INPUT[form] if getattr(w, k)}
+    for k in ("ramp", "order", "phase", "crest", "start"):
+        if getattr(w, k) != getattr(WavesConfig, k) and not (form == "file" and k != "start"):
+            out[k] = _plain(getattr(w, k))
+    out["absorber"] = w.absorber
+    if w.damping:
+        out["damping"] = dict(zip(("start", "end", "strength"), w.damping))
+    if w.beach:
+        out["beach"] = dict(zip(("start", "slope"), w.beach))
     return out
 
 

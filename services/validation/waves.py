@@ -1,0 +1,207 @@
+"""Wave validation: the regular wave train of `waves-2d` against linear theory (dispersion and
+Biesel's transfer function, ../shared/reference/README.md section 5), and the wave makers side
+by side (piston, flap, piston with Madsen's second-order motion).
+
+How the cases read a run: a row of gauges every L/8 from one to two wavelengths from the paddle
+(L from theory) samples the surface; over the last whole periods after the fully ramped train
+has passed the far gauge, each record's first and second harmonics are fitted, then the first
+harmonics split into incident and reflected waves with the wavenumber and the decay along the
+flume as unknowns (wave_analysis.py). Wavelength = 2 pi / fitted k; height = twice the incident
+amplitude at 1.5 L; reflection = |reflected| / |incident| there; the mean water level is the
+records' mean over the window. A denser row of gauges gives the space-time picture.
+"""
+import math
+
+import numpy as np
+
+from ..assemble.probes import probed_run
+from ..scene import SceneError
+from .common import case_scene, row
+from .registry import case
+from .wave_analysis import analyse, window
+
+SCENE = "waves-2d"
+LENGTH_GATE, HEIGHT_GATE, REFLECTION_GATE = 0.02, 0.05, 0.10
+PER_HEIGHT = (10, 12, 14)  # the resolutions: particles per wave height
+GAUGES_PER_L = 8
+
+
+def _resolutions():
+    from ..scene import load_scene
+    h = load_scene(SCENE).waves.wave.height
+    return tuple(math.floor(h / n * 1e6) / 1e6 for n in PER_HEIGHT)  # at least n per H
+
+
+DPS = _resolutions()
+
+
+def gauge_rows(scene):
+    """(analysis gauge x (from the tank origin), picture gauge x): every L/8 over [L, 2L] from
+    the paddle; every L/16 from L/4 to the absorber."""
+    w = scene.waves
+    wave = w.wave
+    xs = w.position + wave.length * (1.0 + np.arange(GAUGES_PER_L + 1) / GAUGES_PER_L)
+    end = w.damping[0] if w.damping else w.beach[0] if w.beach else scene.tank_size[0]
+    pic = np.arange(w.position + 0.25 * wave.length, end, wave.length / 16)
+    return xs, pic
+
+
+def wave_run(dp, quiet=False, overrides=None):
+    """waves-2d at spacing dp with the analysis and picture gauges; returns
+    (scene, run, compile_s, t (S,), level (S, G) above the still level, gauge xs, picture xs)."""
+    base = case_scene(SCENE, dp, overrides)
+    if base.waves is None or not base.waves.regular:
+        raise SceneError(f"{SCENE}: the case needs a regular wave ([waves] height and period)")
+    xs, pic = gauge_rows(base)
+    gauges = [{"name": f"a{i}", "position": [float(x)]} for i, x in enumerate(xs)]
+    gauges += [{"name": f"s{i}", "position": [float(x)]} for i, x in enumerate(pic)]
+    scene = case_scene(SCENE, dp, {**(overrides or {}), "probes.gauge": gauges,
+                                   "probes.every": _every(base)})
+    run, compile_s, log = probed_run(scene, quiet)
+    level = log.array("level") - scene.waves.depth
+    return scene, run, compile_s, log.array("t"), level, xs, pic
+
+
+def _every(scene):
+    """Gauge samples about 60 per period (steps from the acoustic time step)."""
+    dt = scene.sph.cfl * scene.sph.h / scene.sph.c0
+    return max(1, int(scene.waves.wave.period / 60 / dt))
+
+
+def train(scene, t, level, xs):
+    """The analysis of one run (wave_analysis.analyse) over its steady window."""
+    w = scene.waves
+    wave = w.wave
+    ramp = 0.0 if w.start == "waves" else w.ramp * wave.period
+    start = ramp + (xs[-1] - w.position) / wave.group_velocity + wave.period
+    win = window(float(t[-1]), start, wave.period)
+    if win is None:
+        raise SceneError(f"{scene.name}: time.end = {scene.time.end} s leaves under two periods "
+                         f"after the ramped train passes the far gauge (t = {start:.3g} s)")
+    return analyse(t, level[:, :xs.size], xs - w.position, wave, *win)
+
+
+@case(name="waves-2d", scene=SCENE,
+      reference="linear theory: dispersion omega^2 = g k tanh(kd) and Biesel's piston transfer "
+                "function H/S (reference section 5); Stokes' bound second harmonic",
+      gate=f"at the finest resolution: wavelength within {LENGTH_GATE:.0%}, height within "
+           f"{HEIGHT_GATE:.0%} of theory at 1-2 L from the paddle; reflection below "
+           f"{REFLECTION_GATE:.0%}",
+      dps=DPS, ladder=DPS, dim=2, plots=True,
+      summary="regular waves from a piston: wavelength, height, reflection, mean level")
+def waves_2d(dps, quiet=False, overrides=None, plot=None) -> dict:
+    runs, records = [], []
+    for dp in dps:
+        scene, run, compile_s, t, level, xs, pic = wave_run(dp, quiet, overrides)
+        a = train(scene, t, level, xs)
+        ok = (abs(a["wavelength_error"]) <= LENGTH_GATE and abs(a["height_error"]) <= HEIGHT_GATE
+              and a["reflection"] <= REFLECTION_GATE)
+        runs.append(row(scene, run, compile_s, abs(a["height_error"]), ok,
+                        per_height=round(scene.waves.wave.height / scene.sph.dp, 2),
+                        **{k: (round(v, 6) if isinstance(v, float) else v) for k, v in a.items()}))
+        records.append((scene, t, level, xs, pic))
+    finest = runs[int(np.argmin([r["dp"] for r in runs]))]
+    if plot:
+        draw(plot, runs, records)
+    return {"runs": runs, "passed": finest["passed"],
+            "columns": (("wavelength_error", "L err", "9.4f"), ("reflection", "refl", "9.4f"),
+                        ("mean_level", "mwl [m]", "9.5f")),
+            "notes": ["error = |height / theory - 1| at 1.5 L; L err = wavelength / theory - 1; "
+                      "refl = reflection coefficient; mwl = mean water level change over the "
+                      "window"] + [_note(r) for r in runs]}
+
+
+def _note(r):
+    return (f"dp {r['dp']:.4g} ({r['per_height']:g}/H): L = {r['wavelength']:.4f} m "
+            f"(theory {r['wavelength_theory']:.4f}), H = {r['height']:.4f} m at 1.5 L "
+            f"({r['height_first']:.4f} at 1 L, {r['height_last']:.4f} at 2 L; zero-crossing "
+            f"{r['zero_crossing_height']:.4f}; theory {r['height_theory']:.4f}), decay "
+            f"{100 * r['decay_per_wavelength']:.2f} %/L, reflection {100 * r['reflection']:.1f} %, "
+            f"2nd harmonic bound {1e3 * r['second_bound']:.2f} mm (Stokes "
+            f"{1e3 * r['second_bound_theory']:.2f}), free {1e3 * r['second_free']:.2f} mm, "
+            f"window t = {r['window'][0]:.2f}-{r['window'][1]:.2f} s, wall {r['wall_s']:.0f} s")
+
+
+MAKERS = {"piston": {"waves.maker": "piston"}, "flap": {"waves.maker": "flap"},
+          "piston, 2nd order": {"waves.maker": "piston", "waves.order": 2}}
+
+
+@case(name="wave-makers", scene=SCENE,
+      reference="Biesel's transfer functions (piston and flap) and Madsen's (1971) second-order "
+                "piston motion; Stokes' bound second harmonic",
+      gate=f"each maker's height within {HEIGHT_GATE:.0%} of theory and wavelength within "
+           f"{LENGTH_GATE:.0%} at 1-2 L; the second-order piston's free second harmonic no larger "
+           f"than the first-order piston's",
+      dps=(DPS[0],), dim=2, plots=False,
+      summary="the same wave from a piston, a flap and a second-order piston")
+def wave_makers(dps, quiet=False, overrides=None, plot=None) -> dict:
+    runs = []
+    for dp in dps:
+        for label, keys in MAKERS.items():
+            scene, run, compile_s, t, level, xs, _ = wave_run(dp, quiet, {**(overrides or {}), **keys})
+            a = train(scene, t, level, xs)
+            ok = abs(a["wavelength_error"]) <= LENGTH_GATE and abs(a["height_error"]) <= HEIGHT_GATE
+            runs.append(row(scene, run, compile_s, abs(a["height_error"]), ok, maker=label,
+                            per_height=round(scene.waves.wave.height / scene.sph.dp, 2),
+                            **{k: (round(v, 6) if isinstance(v, float) else v) for k, v in a.items()}))
+    free = {r["maker"]: r["second_free"] for r in runs}
+    second_ok = free.get("piston, 2nd order", 0.0) <= free.get("piston", math.inf) + 1e-12
+    return {"runs": runs, "passed": all(r["passed"] for r in runs) and second_ok,
+            "columns": (("wavelength_error", "L err", "9.4f"), ("second_free", "free2 [m]", "9.5f")),
+            "notes": [f"{r['maker']}: " + _note(r) for r in runs]}
+
+
+def draw(path, runs, records):
+    """Gauge records at 1, 1.5 and 2 L with the theory line (finest run), the space-time picture
+    of the surface, and error against wall time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sph_engine import waves as wv
+    k = int(np.argmin([r["dp"] for r in runs]))
+    scene, t, level, xs, pic = records[k]
+    w = scene.waves
+    wave = w.wave
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8))
+    a0 = ax[0, 0]
+    for j, c in zip((0, GAUGES_PER_L // 2, GAUGES_PER_L), ("C0", "C1", "C2")):
+        a0.plot(t, level[:, j], c, lw=1, label=f"SPH x - x_p = {(xs[j] - w.position) / wave.length:.2f} L")
+        theta = wave.k * (xs[j] - w.position) - wave.omega * t + w.paddle_phase
+        a2 = wv.bound_second_harmonic(wave.height, wave.k, wave.depth)
+        th = 0.5 * wave.height * np.cos(theta) + a2 * np.cos(2 * theta)
+        lo, hi = runs[k]["window"]
+        on = t >= lo
+        a0.plot(t[on], th[on], c + "--", lw=0.8)
+    a0.set_xlabel("t [s]")
+    a0.set_ylabel("eta [m]")
+    a0.set_title("gauges (dashed: Stokes II theory, phase of linear wave-maker theory)")
+    a0.legend(fontsize=7)
+    a1 = ax[0, 1]
+    npic = pic.size
+    img = level[:, xs.size:xs.size + npic]
+    m = a1.pcolormesh(pic - w.position, t, img, shading="nearest", cmap="RdBu_r",
+                      vmin=-0.6 * wave.height, vmax=0.6 * wave.height)
+    fig.colorbar(m, ax=a1, label="eta [m]")
+    a1.set_xlabel("x - x_paddle [m]")
+    a1.set_ylabel("t [s]")
+    a1.set_title("surface elevation, space-time")
+    a2_ = ax[1, 0]
+    walls = [r["wall_s"] for r in runs]
+    a2_.loglog(walls, [abs(r["height_error"]) for r in runs], "o-", label="height")
+    a2_.loglog(walls, [abs(r["wavelength_error"]) for r in runs], "s-", label="wavelength")
+    a2_.loglog(walls, [r["reflection"] for r in runs], "^-", label="reflection")
+    a2_.set_xlabel("wall time [s]")
+    a2_.set_ylabel("relative error")
+    a2_.legend()
+    a2_.set_title("error against run time")
+    a3 = ax[1, 1]
+    last = t >= t[-1] - wave.period
+    x_all = np.concatenate([xs, pic])
+    order = np.argsort(x_all)
+    a3.plot(x_all[order] - w.position, level[last][-1][order], "k.", ms=3, label=f"t = {t[-1]:.2f} s")
+    a3.set_xlabel("x - x_paddle [m]")
+    a3.set_ylabel("eta [m]")
+    a3.set_title("surface along the flume at the end")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,305 @@
+"""Waves: the theory (dispersion, Biesel, Madsen, Miche, Stokes II), the scene's [waves] checks,
+the paddle's motion as a body link, the absorbers, the gauge analysis, and a short tank run.
+The validated wave train (three resolutions, ~1-3 h) is `ditch validate waves-2d`."""
+import math
+
+import numpy as np
+import pytest
+
+from services.scene import SceneError, load_scene
+from sph_engine import waves as wv
+
+G = 9.81
+
+
+def test_dispersion_and_transfer_functions_match_the_reference_worked_examples():
+    # ../shared/reference/README.md section 5
+    w = wv.regular_wave(0.1, 0.5, G, period=1.5)
+    assert w.length == pytest.approx(2.8265, abs=1e-4)
+    assert w.kd == pytest.approx(1.1115, abs=1e-4)
+    assert wv.piston_ratio(w.kd) == pytest.approx(1.0821, abs=1e-4)
+    assert wv.flap_ratio(w.kd) == pytest.approx(0.5906, abs=1e-4)
+    deep = wv.regular_wave(0.1, 15.0, G, period=5.0)
+    assert deep.length == pytest.approx(38.457, abs=1e-3)
+    assert wv.piston_ratio(deep.kd) == pytest.approx(1.8366, abs=1e-4)
+    # omega^2 = g k tanh(kd) holds to round-off, and the period round-trips through L
+    assert w.omega ** 2 == pytest.approx(G * w.k * math.tanh(w.kd), rel=1e-12)
+    assert wv.regular_wave(0.1, 0.5, G, length=w.length).period == pytest.approx(1.5, rel=1e-12)
+
+
+def test_transfer_functions_tend_to_their_limits():
+    # shallow water: piston H/S -> kd, flap H/S -> kd/2; deep: both -> 2
+    assert wv.piston_ratio(1e-3) == pytest.approx(1e-3, rel=1e-3)
+    assert wv.flap_ratio(1e-3) == pytest.approx(0.5e-3, rel=1e-3)
+    assert wv.piston_ratio(30.0) == 2.0
+    kd = 20.0  # the deep-water branch meets the formula where it takes over
+    full = (4 * (math.sinh(kd) / kd) * (kd * math.sinh(kd) - math.cosh(kd) + 1)
+            / (math.sinh(2 * kd) + 2 * kd))
+    assert wv.flap_ratio(20.0001) == pytest.approx(full, rel=1e-5)
+    assert 2 * (1 - 1 / kd) == pytest.approx(full, rel=1e-8)
+
+
+def test_second_order_terms():
+    w = wv.regular_wave(0.14132, 0.5, G, period=1.5)
+    a = 0.5 * w.height
+    kd = w.kd
+    bound = w.k * a * a / 4 * math.cosh(kd) * (2 + math.cosh(2 * kd)) / math.sinh(kd) ** 3
+    assert wv.bound_second_harmonic(w.height, w.k, w.depth) == pytest.approx(bound)
+    # Madsen's term: small at kd ~ 1.1 (its two parts nearly cancel), large in shallow water
+    mid = wv.madsen_second_order(w.height, w.k, w.depth)
+    shallow = wv.regular_wave(0.05, 0.5, G, period=4.0)
+    assert 0 < mid < 1e-3
+    assert wv.madsen_second_order(0.05, shallow.k, 0.5) > 10 * mid * (0.05 / 0.14132) ** 2
+
+
+def test_sea_state_mapping_gives_the_papers_wave():
+    w = wv.sea_state_wave(4, 1.0, 100.0, G)  # deep water, full scale
+    assert w.height == pytest.approx(4.0)     # 1.6 x 2.5 m, the paper's sea-state-4 wave
+    assert w.steepness == pytest.approx(0.1)
+    model = wv.sea_state_wave(4, 10.0, 0.8, G)
+    assert model.height == pytest.approx(0.4) and model.length == pytest.approx(4.0)
+    with pytest.raises(wv.WaveError, match="sea state 9"):
+        wv.sea_state_wave(9, 1.0, 10.0, G)
+
+
+@pytest.mark.parametrize("height, period, dp, key, text", [
+    (0.4, 1.0, 0.005, "height", "breaking limit"),
+    (0.42, 8.0, 0.005, "height", "0.78 of the depth"),
+    (0.1, 1.5, 0.02, "height", "5.0 particles"),
+    (0.08, 0.4, 0.008, "period", "wavelength 0.2498 m spans 31.2"),
+])
+def test_waves_that_cannot_be_made_are_named(height, period, dp, key, text):
+    w = wv.regular_wave(height, 0.5, G, period=period)
+    with pytest.raises(wv.WaveError, match=text) as e:
+        wv.check_wave(w, dp)
+    assert e.value.key == key
+
+
+def test_ramp_and_stroke():
+    w = wv.regular_wave(0.1, 0.5, G, period=1.5)
+    s = wv.regular_stroke(w, "piston", ramp_periods=2.0)
+    assert s.at(0.0) == (0.0, 0.0)
+    assert s.amplitude == pytest.approx(0.5 * 0.1 / wv.piston_ratio(w.kd))
+    # after the ramp: S/2 sin(w t); the velocity is the derivative everywhere (ramp included)
+    for t in (0.7, 2.9, 3.4, 5.0):
+        eps = 1e-6
+        x, v = s.at(t)
+        assert v == pytest.approx((s.at(t + eps)[0] - s.at(t - eps)[0]) / (2 * eps), rel=1e-5, abs=1e-9)
+    assert s.at(4.0)[0] == pytest.approx(s.amplitude * math.sin(w.omega * 4.0))
+    ts = wv.series_stroke([0.0, 1.0, 2.0], [0.0, 0.1, -0.1])
+    assert ts.at(0.5) == pytest.approx((0.05, 0.1))
+    assert ts.at(3.0) == pytest.approx((-0.1, 0.0))
+    assert wv.stroke_extent(ts, 5.0) == (-0.1, 0.1)
+
+
+def _maker(kind, stroke, dim=2):
+    from sph_engine.bodies import BodyParticles, box_surface
+    from sph_engine.wavemaker import WaveMaker
+    size = [0.06, 0.8] if dim == 2 else [0.06, 0.3, 0.8]
+    off, nrm = box_surface(size, 0.02, layers=40)
+    centre = [0.27, 0.4] if dim == 2 else [0.27, 0.15, 0.4]
+    hinge = [0.3, 0.0] if dim == 2 else [0.3, 0.0, 0.0]
+    return WaveMaker(BodyParticles(off, nrm, 0), kind, stroke, centre, dim, hinge=hinge, arm=0.5)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_flap_turns_about_its_hinge_and_moves_its_face_by_the_stroke(dim):
+    s = wv.Stroke(amplitude=0.1, omega=2.0)
+    m = _maker("flap", s, dim)
+    for t in (0.3, 1.1, 2.0):
+        x, rot, v, w = m.pose_at(t)
+        hinge = np.array([0.3, 0.0] if dim == 2 else [0.3, 0.0, 0.0])
+        face_swl = hinge.copy()
+        face_swl[-1] = 0.5  # the face's point at the still water level, at rest
+        c0 = m.c0
+        moved = x + rot @ (face_swl - c0)
+        # the face point is on the rotated face line: its horizontal offset is X at z = 0.5 /
+        # cos(beta) along the face, i.e. tan(beta) = X / 0.5
+        beta = math.atan2(s.at(t)[0], 0.5)
+        assert moved[0] - 0.3 == pytest.approx(0.5 * math.sin(beta))
+        assert moved[-1] == pytest.approx(0.5 * math.cos(beta))
+        assert np.allclose(x + rot @ (hinge - c0), hinge)  # the hinge stays put
+        # velocity and angular velocity are the derivatives of the pose
+        eps = 1e-6
+        xp, rp, _, _ = m.pose_at(t + eps)
+        xm, rm, _, _ = m.pose_at(t - eps)
+        assert np.allclose(v, (xp - xm) / (2 * eps), atol=1e-7)
+        drot = (rp - rm) / (2 * eps) @ rot.T  # skew(w)
+        wz = drot[1, 0] if dim == 2 else drot[0, 2]  # 2D: counter-clockwise; 3D: about +y
+        assert (w[0] if dim == 2 else w[1]) == pytest.approx(wz, abs=1e-6)
+
+
+def test_piston_translates_by_the_stroke():
+    s = wv.Stroke(amplitude=0.05, omega=3.0)
+    m = _maker("piston", s)
+    x, rot, v, w = m.pose_at(0.4)
+    assert np.allclose(rot, np.eye(2)) and w[0] == 0.0
+    assert x[0] - 0.27 == pytest.approx(0.05 * math.sin(1.2))
+    assert v[0] == pytest.approx(0.15 * math.cos(1.2))
+    m.advance(np.ones(3), 0.01, 0.4)
+    assert m.t == pytest.approx(0.41)
+    m.resume_at(2.0)
+    assert m.pose()[0][0] == pytest.approx(m.pose_at(2.0)[0][0])
+
+
+def test_damping_zone_relaxes_velocity_only_inside_it():
+    from sph_engine.kinds import FLUID, WALL
+    from sph_engine.wavemaker import damp_zone
+    pos = np.array([[0.5, 1.5, 2.0, 3.0, 2.5], [0.1] * 5])
+    vel = np.ones((2, 5))
+    kind = np.array([FLUID, FLUID, FLUID, FLUID, WALL], np.int8)
+    damp_zone(pos, vel, kind, 1.0, 2.0, 10.0, 0.01)
+    assert np.all(vel[:, 0] == 1.0) and np.all(vel[:, 4] == 1.0)
+    assert vel[0, 1] == pytest.approx(math.exp(-10 * 0.25 * 0.01))
+    assert vel[0, 2] == pytest.approx(math.exp(-0.1)) and vel[0, 3] == pytest.approx(math.exp(-0.1))
+
+
+def test_beach_particles_lie_under_the_slope_within_the_layers():
+    from sph_engine.wavemaker import beach_particles, beach_surface
+    pts, nrm, depth = beach_particles([4.0, 1.0], 0.02, 3, 2.0, 0.25)
+    surf = beach_surface(pts[0], 2.0, 0.25)
+    assert np.all(pts[1] < surf) and np.all(pts[0] > 2.0)
+    assert depth.max() < 3 * 0.02 + 1e-12 and depth.min() > 0
+    assert np.allclose(nrm[:, 0], [-0.25, 1.0] / np.hypot(0.25, 1.0))
+    # along x, each column holds ~ 3 dp / cos(slope) of wall
+    col = np.isclose(pts[0], pts[0, np.argmin(np.abs(pts[0] - 3.0))])
+    assert abs(col.sum() - 3 * math.hypot(1, 0.25)) <= 1.5
+
+
+def test_gauge_analysis_recovers_a_synthetic_train():
+    from services.validation.wave_analysis import analyse
+    w = wv.regular_wave(0.14132, 0.5, G, period=1.5)
+    xs = w.length * (1 + np.arange(9) / 8)
+    t = np.arange(0.0, 13.5, 0.02)
+    k, mu, refl = w.k * 0.985, 0.01, 0.05
+    xc = 0.5 * (xs[0] + xs[-1])
+    eta = np.empty((t.size, xs.size))
+    for j, x in enumerate(xs):
+        eta[:, j] = (0.5 * w.height * np.exp(-mu * x) * np.cos(k * x - w.omega * t + 0.4)
+                     # reflected: grows along +x as it decays along its own travel, -x
+                     + refl * 0.5 * w.height * np.exp(mu * (x - 2 * xc)) * np.cos(-k * x - w.omega * t + 2.0)
+                     + 0.012 * np.cos(2 * (k * x - w.omega * t + 0.4))
+                     + 0.003 * np.cos(wv.wavenumber(2 * w.omega, 0.5, G) * x - 2 * w.omega * t)
+                     + 0.001)
+    a = analyse(t, eta, xs, w, 9.0, 13.5)
+    assert a["wavelength_error"] == pytest.approx(1 / 0.985 - 1, abs=1e-6)
+    assert a["height"] == pytest.approx(w.height * math.exp(-mu * 1.5 * w.length), rel=1e-6)
+    assert a["reflection"] == pytest.approx(refl, rel=1e-6)
+    assert a["second_bound"] == pytest.approx(0.012, rel=1e-6)
+    assert a["second_free"] == pytest.approx(0.003, rel=1e-6)
+    assert a["mean_level"] == pytest.approx(0.001, rel=1e-6)
+
+
+def _scene(tmp_path, waves, fluid_min=0.3, extra=""):
+    body = "\n".join(f"{k} = {v}" for k, v in waves.items())
+    path = tmp_path / "w.toml"
+    path.write_text(f"""
+[tank]
+size = [3.0, 0.5]
+[[fluid]]
+min = [{fluid_min}, 0.0]
+max = [3.0, 0.3]
+[waves]
+{body}
+[sph]
+dp = 0.01
+c0 = 15.0
+[time]
+end = 0.3
+output_every = 0.1
+{extra}
+""")
+    return str(path)
+
+
+GOOD = {"height": 0.1, "period": 1.0, "position": 0.3}
+
+
+def test_scene_waves_resolve_and_write_back(tmp_path):
+    from services.scene import scene_to_dict, to_toml
+    s = load_scene(_scene(tmp_path, GOOD))
+    w = s.waves
+    assert w.depth == pytest.approx(0.3) and w.maker == "piston"
+    assert w.damping[1] == 3.0 and w.damping[0] == pytest.approx(3.0 - w.wave.length)
+    assert w.damping[2] == pytest.approx(2 * w.wave.omega)
+    assert s.sph.body_boundary == "dbc"
+    back = tmp_path / "back.toml"
+    back.write_text(to_toml(scene_to_dict(s)))
+    assert load_scene(str(back)).waves == w
+
+
+@pytest.mark.parametrize("waves, key, text", [
+    ({**GOOD, "maker": "'paddle'"}, "waves.maker", "not one of"),
+    ({"period": 1.0}, "waves.height", "one way"),
+    ({**GOOD, "sea_state": 4}, "waves.sea_state", "one way"),
+    ({"height": 0.1}, "waves.period", "one of them"),
+    ({**GOOD, "height": 0.25, "period": 3.0}, "waves.height", "0.78 of the depth"),
+    ({**GOOD, "position": 0.05}, "waves.position", "larger than the tank allows"),
+    ({**GOOD, "maker": "'flap'", "position": 0.1}, "waves.position", "top of its back"),
+    ({**GOOD, "order": 3}, "waves.order", "1 or 2"),
+    ({**GOOD, "maker": "'flap'", "order": 2}, "waves.order", "for the piston"),
+    ({**GOOD, "start": "'calm'"}, "waves.start", "not one of"),
+    ({**GOOD, "absorber": "'beach'"}, "waves.beach.start", "missing"),
+    ({**GOOD, "absorber": "'beach'", "beach": "{ start = 2.5, slope = 0.2 }"}, "waves.beach",
+     "below the crests"),
+    ({**GOOD, "damping": "{ start = 0.1 }"}, "waves.damping", "must lie between"),
+    ({**GOOD, "crest": "[1.0]"}, "waves.crest", r"expected \[x, t\]"),
+    ({**GOOD, "phase": 0.1, "crest": "[1.0, 0.0]"}, "waves.crest", "not both"),
+    ({**GOOD, "wobble": 1}, "waves.wobble", "unknown key"),
+    ({"file": "'nofile.csv'"}, "waves.file", "cannot read"),
+])
+def test_bad_waves_are_named(tmp_path, waves, key, text):
+    with pytest.raises(SceneError, match=text) as e:
+        load_scene(_scene(tmp_path, waves))
+    assert key in str(e.value)
+
+
+def test_water_behind_the_paddle_is_refused(tmp_path):
+    with pytest.raises(SceneError, match="behind the paddle"):
+        load_scene(_scene(tmp_path, {**GOOD, "position": 0.5}))
+
+
+def test_a_time_series_drives_the_paddle(tmp_path):
+    rows = tmp_path / "stroke.csv"
+    rows.write_text("# t, X\n0.0, 0.0\n0.5, 0.02\n1.0, -0.02\n")
+    s = load_scene(_scene(tmp_path, {"file": f"'{rows}'", "damping": "{ start = 2.0, strength = 5.0 }"}))
+    assert s.waves.wave is None
+    assert s.waves.stroke().at(0.25) == pytest.approx((0.01, 0.04))
+
+
+def test_a_short_tank_run_makes_the_paddle_push_water(tmp_path):
+    """The piston moves as its stroke says, the water in front of it rises when it advances,
+    the load on it is the water's push, and the damping zone takes no mass."""
+    from services.assemble.run import build_run
+    from sph_engine.solver import advance
+    from sph_engine.probes import surface_at
+    s = load_scene(_scene(tmp_path, {**GOOD, "ramp": 0.0}))
+    run = build_run(s)
+    maker = run.bodies[-1]
+    n0, m0 = run.p.n, run.p.mass.sum()
+    advance(run, 0.25)
+    stroke = s.waves.stroke()
+    x_expect = s.waves.position - 0.5 * 0.03 + stroke.at(run.t)[0]  # plate centre, 3 layers thick
+    assert maker.pose()[0][0] == pytest.approx(x_expect)
+    eta = surface_at(np.array([[0.4]]), run.p.pos, run.p.rho, run.p.mass, run.p.kind, s.sph)[0] - 0.3
+    assert eta > 0.3 * stroke.amplitude  # the face advanced ~S/2 by t = T/4: water piled up
+    assert maker.wrench[0] < 0  # the water pushes back on the advancing piston
+    assert run.p.n == n0 and run.p.mass.sum() == pytest.approx(m0)
+
+
+def test_a_tank_started_with_waves_holds_the_linear_field(tmp_path):
+    from services.assemble.run import build_run
+    from sph_engine.kinds import FLUID
+    s = load_scene(_scene(tmp_path, {**GOOD, "start": "'waves'", "crest": "[1.5, 0.0]"}))
+    run = build_run(s)
+    p = run.p
+    fluid = p.kind == FLUID
+    w = s.waves.wave
+    # the highest fluid near x = 1.5 is within dp of the crest, the water near a trough lower
+    near = fluid & (np.abs(p.pos[0] - 1.5) < 0.01)
+    assert p.pos[1, near].max() == pytest.approx(0.3 + 0.5 * w.height, abs=0.011)
+    trough = fluid & (np.abs(p.pos[0] - (1.5 + 0.5 * w.length)) < 0.01)
+    assert p.pos[1, trough].max() == pytest.approx(0.3 - 0.5 * w.height, abs=0.011)
+    # under the crest the water moves with the wave (u > 0), under the trough against it
+    assert p.vel[0, near].mean() > 0 > p.vel[0, trough].mean()
+    assert len(np.unique(p.pid)) == p.n
