@@ -58,6 +58,8 @@ def _cmd_run(args) -> int:
     scene = load_scene(name, overrides)
     print(f"scene {scene.name}: {scene.dim}D, dp = {scene.sph.dp:g} m, "
           f"~{scene.particle_estimate():,} particles, to t = {scene.time.end:g} s")
+    if scene.waves is not None:
+        print(describe_waves(scene.waves))
     if args.in_process:
         from .assemble.inprocess import monitor_line, run_scene, summary
         print("components: sph (in-process fluid solver" + (", in-process bodies)" if scene.bodies else ")"))
@@ -72,6 +74,23 @@ def _cmd_run(args) -> int:
     res = launch(name, overrides, out_dir=args.out, deadline_s=args.deadline,
                  router=args.router or "", tls=args.tls, tls_dir=args.tls_dir or "")
     return _report(res)
+
+
+def describe_waves(w) -> str:
+    """One line on a scene's waves: the wave, its maker and stroke, the absorber."""
+    if w.regular:
+        wave = w.wave
+        what = (f"H = {wave.height:.4g} m, T = {wave.period:.4g} s, L = {wave.length:.4g} m "
+                f"(H/L = {wave.steepness:.3g}, kd = {wave.kd:.3g}"
+                + (f"; WMO sea state {w.sea_state} at 1:{w.scale:g}" if w.sea_state else "") + ")")
+        what += f", stroke {wave.stroke(w.maker):.4g} m" + (" + 2nd order" if w.order == 2 else "")
+    else:
+        what = f"stroke from {w.file}"
+    absorb = {"damping": f"damping zone x = {w.damping[0]:.4g}-{w.damping[1]:.4g} m" if w.damping else "",
+              "beach": f"beach from x = {w.beach[0]:.4g} m, slope {w.beach[1]:g}" if w.beach else "",
+              "none": "no absorber"}[w.absorber]
+    start = ", tank started with the wave in it" if w.start == "waves" else ""
+    return f"waves: {w.maker} at x = {w.position:g} m, {what}; {absorb}{start}"
 
 
 def _check_deadline(cmd: str, deadline: float) -> None:

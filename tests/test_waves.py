@@ -303,3 +303,49 @@ def test_a_tank_started_with_waves_holds_the_linear_field(tmp_path):
     # under the crest the water moves with the wave (u > 0), under the trough against it
     assert p.vel[0, near].mean() > 0 > p.vel[0, trough].mean()
     assert len(np.unique(p.pid)) == p.n
+
+
+def test_a_restored_run_continues_the_paddle_bit_for_bit(tmp_path):
+    """Checkpoint and resume: the paddle's pose is a function of the run's clock, so a run
+    restored from a saved fluid state steps exactly as the uninterrupted one."""
+    from services.assemble import checkpoint
+    from services.assemble.run import build_run
+    from sph_engine.solver import advance, step
+    s = load_scene(_scene(tmp_path, {**GOOD, "ramp": 0.0, "damping": "{ start = 0.35 }"}))
+    a = build_run(s)
+    advance(a, 0.02)
+    arrays, info = checkpoint.fluid_state(a)
+    b = build_run(s)
+    checkpoint.restore_fluid(b, {k: np.array(v) for k, v in arrays.items()}, info)
+    assert b.bodies[-1].t == a.bodies[-1].t > 0
+    for _ in range(5):
+        step(a)
+        step(b)
+    assert np.array_equal(a.p.pos, b.p.pos) and np.array_equal(a.p.vel, b.p.vel)
+
+
+def test_waves_with_a_floating_body_over_the_stack_equal_in_process(tmp_path):
+    """The paddle lives in the SPH process (no process of its own); a body beside it is coupled
+    over Zenoh exactly as in one process."""
+    from services.assemble.run import build_run
+    from services.cosim.launcher import launch
+    from sph_engine.solver import advance
+    body = """
+[[body]]
+shape = "box"
+size = [0.2, 0.1]
+center = [1.5, 0.31]
+density = 500.0
+"""
+    path = _scene(tmp_path, {**GOOD, "ramp": 0.5}, extra=body)
+    over = {"time.end": 0.04}
+    run = build_run(load_scene(path, over))
+    advance(run, 0.04)
+    ref = run.bodies[0].state
+    res = launch(path, over, out_dir=str(tmp_path / "out"), quiet=True)
+    assert res.ok, res.message
+    assert res.components == ["recorder", "sph", "body"]
+    s = res.final_state
+    assert s.step == run.step
+    x = np.array([s.position.x, s.position.y, s.position.z])
+    assert np.allclose(x, ref.x, rtol=1e-9, atol=0)
