@@ -105,7 +105,7 @@ def beach_particles(tank_size, dp: float, layers: int, start: float, slope: floa
     `layers` spacings of it measured along the normal, above the floor. Returns (points (dim, M),
     outward normals (dim, M), depth below the surface along the normal (M,))."""
     dim = len(tank_size)
-    length, top = tank_size[0], tank_size[-1]
+    top = tank_size[-1]
     n = [max(1, int(round(s / dp))) for s in tank_size]
     axes = [(np.arange(n[d]) + 0.5) * tank_size[d] / n[d] for d in range(dim)]
     axes[0] = axes[0][axes[0] > start]

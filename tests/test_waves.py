@@ -349,3 +349,25 @@ density = 500.0
     assert s.step == run.step
     x = np.array([s.position.x, s.position.y, s.position.z])
     assert np.allclose(x, ref.x, rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("maker", ["piston", "flap"])
+def test_mdbc_takes_the_paddle_and_the_beach_normals(tmp_path, maker):
+    from services.assemble.run import boundary_geometry, build_run
+    from sph_engine.solver import advance
+    waves = {**GOOD, "maker": f"'{maker}'", "position": 0.45 if maker == "flap" else 0.3,
+             "absorber": "'beach'", "beach": "{ start = 1.5, slope = 0.3 }"}
+    path = _scene(tmp_path, waves, fluid_min=waves["position"], extra="[boundary]\nmethod = \"mdbc\"\n")
+    s = load_scene(path)
+    run = build_run(s)
+    normals, depth = run.boundary_geometry
+    beach = (run.p.kind == 1) & (run.p.pos[0] > 1.5) & (run.p.pos[0] < 3.0) & (run.p.pos[1] > 0.0)
+    pid = run.p.pid[beach]
+    assert np.allclose(normals[:, pid].T, [-0.3, 1.0] / np.hypot(0.3, 1.0))
+    assert np.all((depth[pid] > 0) & (depth[pid] < 3 * s.sph.dp))
+    plate = run.bodies[-1].geometry
+    ids = plate.first_pid + np.arange(plate.n)
+    # within half the plate of its surface (corners: along their diagonal normal)
+    assert np.all(depth[ids] > 0) and depth[ids].max() <= 0.5 * 0.03 * math.sqrt(2) + 1e-12
+    advance(run, 0.01)  # steps
+    assert run.step > 10

@@ -89,17 +89,24 @@ def train(scene, t, level, xs):
            f"{REFLECTION_GATE:.0%}",
       dps=DPS, ladder=DPS, dim=2, plots=True,
       summary="regular waves from a piston: wavelength, height, reflection, mean level")
+def measured(dp, quiet, overrides, reflection_gate=REFLECTION_GATE, **extra):
+    """One run of waves-2d, judged: (result row, (scene, t, level, xs, picture xs))."""
+    scene, run, compile_s, t, level, xs, pic = wave_run(dp, quiet, overrides)
+    a = train(scene, t, level, xs)
+    ok = (abs(a["wavelength_error"]) <= LENGTH_GATE and abs(a["height_error"]) <= HEIGHT_GATE
+          and a["reflection"] <= reflection_gate)
+    r = row(scene, run, compile_s, abs(a["height_error"]), ok, **extra,
+            per_height=round(scene.waves.wave.height / scene.sph.dp, 2),
+            **{k: (round(v, 6) if isinstance(v, float) else v) for k, v in a.items()})
+    return r, (scene, t, level, xs, pic)
+
+
 def waves_2d(dps, quiet=False, overrides=None, plot=None) -> dict:
     runs, records = [], []
     for dp in dps:
-        scene, run, compile_s, t, level, xs, pic = wave_run(dp, quiet, overrides)
-        a = train(scene, t, level, xs)
-        ok = (abs(a["wavelength_error"]) <= LENGTH_GATE and abs(a["height_error"]) <= HEIGHT_GATE
-              and a["reflection"] <= REFLECTION_GATE)
-        runs.append(row(scene, run, compile_s, abs(a["height_error"]), ok,
-                        per_height=round(scene.waves.wave.height / scene.sph.dp, 2),
-                        **{k: (round(v, 6) if isinstance(v, float) else v) for k, v in a.items()}))
-        records.append((scene, t, level, xs, pic))
+        r, record = measured(dp, quiet, overrides)
+        runs.append(r)
+        records.append(record)
     finest = runs[int(np.argmin([r["dp"] for r in runs]))]
     if plot:
         draw(plot, runs, records)
@@ -137,13 +144,8 @@ MAKERS = {"piston": {"waves.maker": "piston"}, "flap": {"waves.maker": "flap"},
 def wave_makers(dps, quiet=False, overrides=None, plot=None) -> dict:
     runs = []
     for dp in dps:
-        for label, keys in MAKERS.items():
-            scene, run, compile_s, t, level, xs, _ = wave_run(dp, quiet, {**(overrides or {}), **keys})
-            a = train(scene, t, level, xs)
-            ok = abs(a["wavelength_error"]) <= LENGTH_GATE and abs(a["height_error"]) <= HEIGHT_GATE
-            runs.append(row(scene, run, compile_s, abs(a["height_error"]), ok, maker=label,
-                            per_height=round(scene.waves.wave.height / scene.sph.dp, 2),
-                            **{k: (round(v, 6) if isinstance(v, float) else v) for k, v in a.items()}))
+        for label, keys in MAKERS.items():  # the reflection is the absorber's, not judged here
+            runs.append(measured(dp, quiet, {**(overrides or {}), **keys}, math.inf, maker=label)[0])
     free = {r["maker"]: r["second_free"] for r in runs}
     second_ok = free.get("piston, 2nd order", 0.0) <= free.get("piston", math.inf) + 1e-12
     return {"runs": runs, "passed": all(r["passed"] for r in runs) and second_ok,
