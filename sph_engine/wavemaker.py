@@ -33,8 +33,12 @@ class WaveMaker:
     maker "piston" or "flap"; stroke: waves.Stroke; centre0: the plate's centre at rest (dim,);
     hinge: the flap's hinge (dim,), arm: its depth below the still water level [m]."""
 
-    def __init__(self, geometry, maker: str, stroke, centre0, dim: int, hinge=None, arm=1.0):
+    def __init__(self, geometry, maker: str, stroke, centre0, dim: int, hinge=None, arm=1.0,
+                 half_size=None, dp=0.0):
         self.geometry, self.maker, self.stroke, self.dim = geometry, maker, stroke, dim
+        if half_size is not None:  # the tunnelling guard: fluid deeper than dp/2 in the plate
+            inner = np.asarray(half_size, float) - 0.5 * dp
+            self.deep_inside = lambda local: np.all(np.abs(local) < inner[:, None], axis=0)
         self.c0 = np.asarray(centre0, float)
         self.hinge = None if hinge is None else np.asarray(hinge, float)
         self.arm = float(arm)
@@ -101,8 +105,8 @@ def beach_surface(x, start: float, slope: float):
 
 def beach_particles(tank_size, dp: float, layers: int, start: float, slope: float):
     """Wall particles of a plane beach rising from the floor at x = start with the given slope
-    to the tank's end: the lattice points (the fluid's, cell centres) below its surface within
-    `layers` spacings of it measured along the normal, above the floor. Returns (points (dim, M),
+    to the tank's end: the lattice points (the fluid's, cell centres) from dp/2 to dp/2 + `layers`
+    spacings below its surface measured along the normal, above the floor. Returns (points (dim, M),
     outward normals (dim, M), depth below the surface along the normal (M,))."""
     dim = len(tank_size)
     top = tank_size[-1]
@@ -113,7 +117,8 @@ def beach_particles(tank_size, dp: float, layers: int, start: float, slope: floa
     pts = np.stack([m.ravel() for m in mesh])
     cos = 1.0 / math.sqrt(1.0 + slope * slope)
     depth = (beach_surface(pts[0], start, slope) - pts[-1]) * cos  # along the normal
-    keep = (depth > 0.0) & (depth < layers * dp + 1e-9 * dp) & (pts[-1] < top)
+    # as the tank's walls: the first layer dp/2 under the surface, `layers` layers deep
+    keep = (depth >= 0.5 * dp) & (depth < (layers + 0.5) * dp) & (pts[-1] < top)
     pts, depth = pts[:, keep], depth[keep]
     normals = np.zeros_like(pts)
     normals[0], normals[-1] = -slope * cos, cos

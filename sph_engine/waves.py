@@ -68,7 +68,9 @@ def piston_ratio(kd: float) -> float:
     """Biesel: wave height over piston stroke, H/S = 2 (cosh 2kd - 1) / (sinh 2kd + 2kd)."""
     if kd > 20.0:  # deep water: the ratio tends to 2
         return 2.0
-    return 2.0 * (math.cosh(2 * kd) - 1.0) / (math.sinh(2 * kd) + 2 * kd)
+    # = 2 (cosh 2kd - 1) / (sinh 2kd + 2kd), written without the cancellation at small kd
+    s = math.sinh(kd)
+    return 2.0 * s * s / (s * math.cosh(kd) + kd)
 
 
 def flap_ratio(kd: float) -> float:
@@ -76,6 +78,8 @@ def flap_ratio(kd: float) -> float:
     H/S = 4 (sinh kd / kd) (kd sinh kd - cosh kd + 1) / (sinh 2kd + 2kd)."""
     if kd > 20.0:  # deep water: 2 (1 - 1/kd) to double precision
         return 2.0 * (1.0 - 1.0 / kd)
+    if kd < 1e-3:  # the series: kd sinh kd - cosh kd + 1 = kd^2 / 2 + kd^4 / 8 + ... cancels
+        return kd / 2.0 * (1.0 + 5.0 * kd * kd / 12.0) / (1.0 + kd * kd / 3.0)
     return (4.0 * (math.sinh(kd) / kd) * (kd * math.sinh(kd) - math.cosh(kd) + 1.0)
             / (math.sinh(2 * kd) + 2 * kd))
 
@@ -148,12 +152,22 @@ def regular_wave(height: float, depth: float, g: float, period: Optional[float] 
     """The wave of height H at depth d from its period T or its wavelength L (one of them)."""
     if (period is None) == (length is None):
         raise WaveError("period", "give the wave's period or its wavelength (one of them)")
-    if period is not None:
-        k = wavenumber(2 * math.pi / period, depth, g)
-        length = 2 * math.pi / k
-    else:
-        period = 2 * math.pi / angular_frequency(2 * math.pi / length, depth, g)
-    return RegularWave(float(height), float(period), float(length), float(depth), float(g))
+    key = "period" if period is not None else "length"
+    given = period if period is not None else length
+    try:
+        if period is not None:
+            k = wavenumber(2 * math.pi / period, depth, g)
+            length = 2 * math.pi / k
+        else:
+            period = 2 * math.pi / angular_frequency(2 * math.pi / length, depth, g)
+        wave = RegularWave(float(height), float(period), float(length), float(depth), float(g))
+        ok = all(math.isfinite(v) and v > 0 for v in wave) and math.isfinite(wave.stroke("piston"))
+    except (ArithmeticError, ValueError):
+        ok = False
+    if not ok:
+        raise WaveError(key, f"{key} = {given!r} gives no wave that can be made at depth {depth:g} m "
+                        f"(the dispersion relation or the transfer function has no finite value)")
+    return wave
 
 
 def sea_state_wave(state: int, scale: float, depth: float, g: float,
@@ -165,7 +179,15 @@ def sea_state_wave(state: int, scale: float, depth: float, g: float,
         raise WaveError("sea_state", f"WMO sea state {state!r} has no regular wave here: give "
                         f"1 to {max(WMO_HS)} (0 is calm water: no [waves])")
     h = MAX_OVER_HS * WMO_HS[state][1] / scale
-    return regular_wave(h, depth, g, length=h / steepness)
+    try:
+        length = h / steepness
+    except ArithmeticError:
+        length = math.inf
+    if not (math.isfinite(h) and h > 0 and math.isfinite(length)):
+        raise WaveError("scale", f"sea state {state} at scale {scale!r}, steepness {steepness!r} "
+                        f"gives no finite wave (H = {h!r} m, L = {length!r} m)")
+    wave = regular_wave(h, depth, g, length=length)
+    return wave
 
 
 def check_wave(wave: RegularWave, dp: float) -> None:

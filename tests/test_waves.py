@@ -159,7 +159,8 @@ def test_beach_particles_lie_under_the_slope_within_the_layers():
     pts, nrm, depth = beach_particles([4.0, 1.0], 0.02, 3, 2.0, 0.25)
     surf = beach_surface(pts[0], 2.0, 0.25)
     assert np.all(pts[1] < surf) and np.all(pts[0] > 2.0)
-    assert depth.max() < 3 * 0.02 + 1e-12 and depth.min() > 0
+    # as the tank's walls: the first layer dp/2 under the surface, three layers deep
+    assert depth.max() < 3.5 * 0.02 and depth.min() >= 0.5 * 0.02
     assert np.allclose(nrm[:, 0], [-0.25, 1.0] / np.hypot(0.25, 1.0))
     # along x, each column holds ~ 3 dp / cos(slope) of wall
     col = np.isclose(pts[0], pts[0, np.argmin(np.abs(pts[0] - 3.0))])
@@ -190,10 +191,10 @@ def test_gauge_analysis_recovers_a_synthetic_train():
     assert a["mean_level"] == pytest.approx(0.001, rel=1e-6)
 
 
-def _scene(tmp_path, waves, fluid_min=0.3, extra=""):
+def _scene(tmp_path, waves, fluid_min=0.3, extra="", top=""):
     body = "\n".join(f"{k} = {v}" for k, v in waves.items())
     path = tmp_path / "w.toml"
-    path.write_text(f"""
+    path.write_text(f"""{top}
 [tank]
 size = [3.0, 0.5]
 [[fluid]]
@@ -213,6 +214,31 @@ output_every = 0.1
 
 
 GOOD = {"height": 0.1, "period": 1.0, "position": 0.3}
+
+
+@pytest.mark.parametrize("waves", [
+    {"height": 0.1, "length": 1.2, "crest": "[1.0, 0.5]", "start": "'waves'"},
+    {"sea_state": 3, "scale": 20.0, "steepness": 0.05, "order": 2, "phase": 0.3, "ramp": 1.0},
+    {"stroke": "[[0.0, 0.0], [0.5, 0.01], [1.0, -0.01]]", "absorber": "'beach'",
+     "beach": "{ start = 1.8, slope = 0.3 }", "maker": "'flap'", "position": 0.45},
+])
+def test_every_form_of_waves_writes_back_to_the_same_scene(tmp_path, waves):
+    from services.scene import scene_to_dict, to_toml
+    s = load_scene(_scene(tmp_path, {"position": 0.3, **waves}, fluid_min=waves.get("position", 0.3)))
+    back = tmp_path / "back.toml"
+    back.write_text(to_toml(scene_to_dict(s)))
+    assert load_scene(str(back)).waves == s.waves
+
+
+def test_a_stroke_file_is_recorded_inline(tmp_path):
+    from services.scene import scene_to_dict, to_toml
+    rows = tmp_path / "stroke.csv"
+    rows.write_text("0.0, 0.0\n0.5, 0.02\n1.0, -0.02\n")
+    s = load_scene(_scene(tmp_path, {"file": f"'{rows}'", "damping": "{ start = 2.0, strength = 5.0 }"}))
+    rows.unlink()  # the recorded scene does not need the file
+    back = tmp_path / "back.toml"
+    back.write_text(to_toml(scene_to_dict(s)))
+    assert load_scene(str(back)).waves == s.waves
 
 
 def test_scene_waves_resolve_and_write_back(tmp_path):
@@ -247,16 +273,32 @@ def test_scene_waves_resolve_and_write_back(tmp_path):
     ({**GOOD, "phase": 0.1, "crest": "[1.0, 0.0]"}, "waves.crest", "not both"),
     ({**GOOD, "wobble": 1}, "waves.wobble", "unknown key"),
     ({"file": "'nofile.csv'"}, "waves.file", "cannot read"),
+    ({"sea_state": 0}, "waves.sea_state", "calm water"),
+    ({"height": 0.1, "period": 1e170}, "waves.period", "no wave that can be made"),
+    ({"height": 0.1, "length": 1e200}, "waves.length", "no wave that can be made"),
+    ({"height": 0.1, "length": 0.2, "position": 0.3}, "waves.length", "wavelength 0.2 m spans"),
+    ({"sea_state": 4, "scale": 1e-300}, "waves.sea_state", "no wave that can be made"),
+    ({**GOOD, "period": 3.0, "ramp": 1e308}, "waves.ramp", "never ends"),
+    ({**GOOD, "maker": "'flap'", "position": 0.45, "ramp": 0.0, "phase": 1.0}, "waves.phase",
+     "start tilted"),
+    ({"stroke": "[[0.0, 0.0]]"}, "waves.stroke", "at least two rows"),
 ])
 def test_bad_waves_are_named(tmp_path, waves, key, text):
     with pytest.raises(SceneError, match=text) as e:
-        load_scene(_scene(tmp_path, waves))
+        load_scene(_scene(tmp_path, waves, fluid_min=waves.get("position", 0.3)))
     assert key in str(e.value)
 
 
 def test_water_behind_the_paddle_is_refused(tmp_path):
     with pytest.raises(SceneError, match="behind the paddle"):
         load_scene(_scene(tmp_path, {**GOOD, "position": 0.5}))
+
+
+def test_depth_and_gravity_are_the_papers_setting(tmp_path):
+    with pytest.raises(SceneError, match="stands on the floor against the paddle"):
+        load_scene(_scene(tmp_path, {**GOOD, "position": 0.2}))
+    with pytest.raises(SceneError, match="gravity down the vertical"):
+        load_scene(_scene(tmp_path, GOOD, top="gravity = [9.81, 0.0]"))
 
 
 def test_a_time_series_drives_the_paddle(tmp_path):
@@ -279,11 +321,18 @@ def test_a_short_tank_run_makes_the_paddle_push_water(tmp_path):
     n0, m0 = run.p.n, run.p.mass.sum()
     advance(run, 0.25)
     stroke = s.waves.stroke()
-    x_expect = s.waves.position - 0.5 * 0.03 + stroke.at(run.t)[0]  # plate centre, 3 layers thick
-    assert maker.pose()[0][0] == pytest.approx(x_expect)
+    g = maker.geometry
+    mine = (run.p.pid >= g.first_pid) & (run.p.pid < g.first_pid + g.n)
+    face = s.waves.position + stroke.at(run.t)[0]  # the plate, 3 layers thick, moved with X(t)
+    assert run.p.pos[0, mine].max() == pytest.approx(face - 0.005, abs=1e-12)
+    assert run.p.pos[0, mine].min() == pytest.approx(face - 0.025, abs=1e-12)
     eta = surface_at(np.array([[0.4]]), run.p.pos, run.p.rho, run.p.mass, run.p.kind, s.sph)[0] - 0.3
     assert eta > 0.3 * stroke.amplitude  # the face advanced ~S/2 by t = T/4: water piled up
-    assert maker.wrench[0] < 0  # the water pushes back on the advancing piston
+    # the water pushes back on the plate, not as at rest (hydrostatic: rho g d^2 / 2 per metre;
+    # at T/4 the piston decelerates at its furthest point, so the water's inertia eases the push)
+    hydrostatic = 0.5 * 1000 * 9.81 * 0.3 ** 2
+    assert -3 * hydrostatic < maker.wrench[0] < -0.3 * hydrostatic
+    assert abs(maker.wrench[0] + hydrostatic) > 0.1 * hydrostatic
     assert run.p.n == n0 and run.p.mass.sum() == pytest.approx(m0)
 
 
@@ -303,6 +352,12 @@ def test_a_tank_started_with_waves_holds_the_linear_field(tmp_path):
     # under the crest the water moves with the wave (u > 0), under the trough against it
     assert p.vel[0, near].mean() > 0 > p.vel[0, trough].mean()
     assert len(np.unique(p.pid)) == p.n
+    # the piston starts off its rest position (no ramp), with its face on the water: the gap
+    # between the plate's outer particles and the first water is dp, as at a wall
+    g = run.bodies[-1].geometry
+    mine = (p.pid >= g.first_pid) & (p.pid < g.first_pid + g.n)
+    assert s.waves.stroke().at(0.0)[0] != 0.0
+    assert p.pos[0, fluid].min() - p.pos[0, mine].max() == pytest.approx(0.01, abs=1e-9)
 
 
 def test_a_restored_run_continues_the_paddle_bit_for_bit(tmp_path):
@@ -364,10 +419,21 @@ def test_mdbc_takes_the_paddle_and_the_beach_normals(tmp_path, maker):
     beach = (run.p.kind == 1) & (run.p.pos[0] > 1.5) & (run.p.pos[0] < 3.0) & (run.p.pos[1] > 0.0)
     pid = run.p.pid[beach]
     assert np.allclose(normals[:, pid].T, [-0.3, 1.0] / np.hypot(0.3, 1.0))
-    assert np.all((depth[pid] > 0) & (depth[pid] < 3 * s.sph.dp))
+    assert np.all((depth[pid] >= 0.5 * s.sph.dp) & (depth[pid] < 3.5 * s.sph.dp))
+    # no water within dp/2 of the slope (the surface is half-way, as at the walls)
+    fl = run.p.kind == 0
+    above = (run.p.pos[1, fl] - 0.3 * (run.p.pos[0, fl] - 1.5)) / np.hypot(1.0, 0.3)
+    assert above[run.p.pos[0, fl] > 1.5].min() >= 0.5 * s.sph.dp - 1e-12
     plate = run.bodies[-1].geometry
     ids = plate.first_pid + np.arange(plate.n)
     # within half the plate of its surface (corners: along their diagonal normal)
     assert np.all(depth[ids] > 0) and depth[ids].max() <= 0.5 * 0.03 * math.sqrt(2) + 1e-12
-    advance(run, 0.01)  # steps
+    advance(run, 0.05)
     assert run.step > 10
+    if maker == "flap":  # the plate's normals turn with it: the face's stays normal to the face
+        x, rot, _, _ = run.bodies[-1].pose()
+        mine = (run.p.pid >= plate.first_pid) & (run.p.pid < plate.first_pid + plate.n)
+        k = np.flatnonzero(mine)[np.argmax(run.p.pos[0, mine] - 10 * np.abs(run.p.pos[1, mine] - 0.15))]
+        face = rot @ np.array([1.0, 0.0])
+        assert np.allclose(run.work.normals[:, k], face, atol=1e-12)
+        assert abs(face[1]) > 1e-4  # it has turned

@@ -26,11 +26,17 @@ def paddle(scene: Scene, first_pid: int):
     size = [thick] + list(scene.tank_size[1:])
     offsets, normals = box_surface(size, o.dp, layers=max(layers, 1) + int(max(size) / o.dp),
                                    fill=scene.boundary.fill)
-    centre = np.array([w.position - 0.5 * thick] + [0.5 * s for s in scene.tank_size[1:]])
+    stroke = w.stroke()
+    # the face meets the water at t = 0: a piston that starts off its rest position (a tank
+    # started with waves in it, no ramp, a stroke series) rests X(0) behind (parse_waves: a flap
+    # must start upright)
+    x0 = stroke.at(0.0)[0] if w.maker == "piston" else 0.0
+    centre = np.array([w.position - 0.5 * thick - x0] + [0.5 * s for s in scene.tank_size[1:]])
     hinge = np.zeros(dim)
     hinge[0] = w.position
     geom = BodyParticles(offsets, normals, first_pid)
-    link = WaveMaker(geom, w.maker, w.stroke(), centre, dim, hinge=hinge, arm=w.depth)
+    link = WaveMaker(geom, w.maker, stroke, centre, dim, hinge=hinge, arm=w.depth,
+                     half_size=0.5 * np.asarray(size), dp=o.dp)
     x, rot, _, _ = link.pose_at(0.0)
     pos = rot @ offsets + x[:, None]
     k = offsets.shape[1]
@@ -58,7 +64,10 @@ def add_beach(scene: Scene, p: Particles):
     x0, slope = w.beach
     pts, normals, depth = beach_particles(scene.tank_size, o.dp, scene.wall_layers, x0, slope)
     fluid = p.kind == FLUID
-    under = fluid & (p.pos[-1] < beach_surface(p.pos[0], x0, slope))
+    # the surface lies half-way between the last fluid and the first wall particle, as for the
+    # tank's walls: fluid within dp/2 of it (along its normal) goes with the fluid under it
+    cos = 1.0 / np.sqrt(1.0 + slope * slope)
+    under = fluid & ((p.pos[-1] - beach_surface(p.pos[0], x0, slope)) * cos < 0.5 * o.dp)
     p = Particles(*(a[..., ~under] for a in p))
     k = pts.shape[1]
     g = float(np.linalg.norm(o.gravity))
@@ -79,18 +88,25 @@ def lay_wave_field(scene: Scene, p: Particles) -> Particles:
     w, o = scene.waves, scene.sph
     wave, phase = w.wave, w.paddle_phase
     dim, dp = scene.dim, o.dp
-    fluid = p.kind == FLUID
-    # rows above the still water level, on the fluid lattice, up to the crests
-    top = w.depth + 0.5 * wave.height
-    cols = np.unique(np.round(p.pos[:-1, fluid], 12), axis=1)
-    zs = w.depth + (np.arange(int(np.ceil(0.5 * wave.height / dp)) + 1) + 0.5) * dp
-    zs = zs[zs < top]
-    extra = np.concatenate([np.vstack([cols, np.full(cols.shape[1], z)]) for z in zs], axis=1) \
-        if zs.size else np.zeros((dim, 0))
+    fluid = np.flatnonzero(p.kind == FLUID)
+    # each column continues upwards from its own top particle, with its spacing and mass, up
+    # to the crests (either fill convention)
+    cols, inv = np.unique(np.round(p.pos[:-1, fluid], 9), axis=1, return_inverse=True)
+    inv = inv.ravel()
+    top = np.full(cols.shape[1], -np.inf)
+    np.maximum.at(top, inv, p.pos[-1, fluid])
+    first_of = np.zeros(cols.shape[1], np.int64)
+    first_of[inv] = fluid  # a particle of each column: its mass
+    crest = w.depth + 0.5 * wave.height
+    rows = int(np.ceil(0.5 * wave.height / dp)) + 2
+    zs = top[None, :] + dp * np.arange(1, rows + 1)[:, None]       # (rows, columns)
+    take = zs < crest
+    j = np.nonzero(take)[1]
+    extra = np.vstack([cols[:, j], zs[take][None, :]]) if j.size else np.zeros((dim, 0))
     k = extra.shape[1]
     first = int(p.pid.max()) + 1
     added = Particles(pos=extra, vel=np.zeros_like(extra), rho=np.full(k, o.rho0),
-                      mass=np.full(k, o.rho0 * dp ** dim), kind=np.full(k, FLUID, np.int8),
+                      mass=p.mass[first_of[j]], kind=np.full(k, FLUID, np.int8),
                       pid=np.arange(first, first + k, dtype=np.int32))
     p = _concat([p, added])
     fluid = p.kind == FLUID

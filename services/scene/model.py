@@ -20,7 +20,7 @@ turns them back into TOML. Built-in scenes live in `services/scene/scenes/*.toml
                 "damping" | "beach" | "none", damping = {...}, beach = {...} (WavesConfig)
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 from sph_engine.options import SPHOptions, support_factor
@@ -158,7 +158,8 @@ class WavesConfig:
     sea_state: int = 0            # WMO sea state code (1-8), with scale and steepness
     scale: float = 1.0            # Froude model scale 1:scale
     steepness: float = 0.0        # H/L of a sea state's wave (0: the paper's 0.1)
-    file: str = ""                # CSV rows (t [s], X [m]): the stroke at the still water level
+    file: str = field(default="", compare=False)  # CSV rows (t [s], X [m]): the stroke at the
+                                  # still water level (read into series; written back inline)
     series: tuple = ()            # ... its rows, read at parse time
     position: float = 0.0         # x of the paddle's face at rest [m] (the water's left end)
     ramp: float = 2.0             # periods of the smooth start (regular waves)
@@ -191,7 +192,7 @@ class WavesConfig:
     @property
     def paddle_phase(self) -> float:
         from sph_engine import waves
-        if self.crest and self.series == ():
+        if self.crest:
             return waves.crest_phase(self.wave, self.position, *self.crest)
         return self.phase
 

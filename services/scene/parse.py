@@ -185,7 +185,7 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
         from .parse_waves import parse_waves
         scene = dataclasses.replace(scene, waves=parse_waves(
             src, data["waves"], tank_size=size, fluid=scene.fluid, dp=opts.dp,
-            wall_layers=scene.wall_layers, t_end=time_cfg.end, g=g_mag, base=_base_dir(src)))
+            wall_layers=scene.wall_layers, t_end=time_cfg.end, gravity=gravity, base=_base_dir(src)))
     check_memory(scene)
     return scene
 

@@ -9,7 +9,7 @@ from sph_engine import waves as wv
 
 from .model import SceneError, WavesConfig
 
-KEYS = {"maker", "height", "period", "length", "sea_state", "scale", "steepness", "file",
+KEYS = {"maker", "height", "period", "length", "sea_state", "scale", "steepness", "file", "stroke",
         "position", "ramp", "order", "phase", "crest", "start", "absorber", "damping", "beach"}
 ABSORBERS = ("damping", "beach", "none")
 STARTS = ("still", "waves")
@@ -58,30 +58,54 @@ def _series(src, file, base):
     return str(f.resolve()), tuple(tuple(float(v) for v in r) for r in rows)
 
 
-def parse_waves(src, table, *, tank_size, fluid, dp, wall_layers, t_end, g, base) -> WavesConfig:
+def _rows(src, key, rows):
+    """An inline stroke: [[t, X], ...] with t strictly increasing."""
+    if not (isinstance(rows, list) and len(rows) >= 2 and all(isinstance(r, list) and len(r) == 2
+                                                               for r in rows)):
+        raise _err(src, key, "expected at least two rows [t, X]")
+    out = tuple((_number(src, f"{key}[{i}][0]", r[0]), _number(src, f"{key}[{i}][1]", r[1]))
+                for i, r in enumerate(rows))
+    for i in range(1, len(out)):
+        if not out[i][0] > out[i - 1][0]:
+            raise _err(src, key, f"time is not increasing at row {i}")
+    return out
+
+
+def _depth(src, fluid, position):
+    """The still water depth: the top of the water at the paddle, which must stand on the floor."""
+    at = [b for b in fluid if abs(b.min[0] - position) < 1e-9 and abs(b.min[-1]) < 1e-9]
+    if not at:
+        raise _err(src, "position", f"no [[fluid]] block stands on the floor against the paddle's "
+                   f"face (min = [{position}, ..., 0]): the still water depth is that block's top")
+    return at[0].max[-1]
+
+
+def parse_waves(src, table, *, tank_size, fluid, dp, wall_layers, t_end, gravity, base) -> WavesConfig:
     """A WavesConfig from the [waves] table, checked against the tank, the water and dp."""
     if not isinstance(table, dict):
         raise SceneError(f"{src}: waves: expected a table ([waves])")
     for k in table:
         if k not in KEYS:
             raise _err(src, k, f"unknown key (known: {', '.join(sorted(KEYS))})")
-    if not g > 0:
-        raise SceneError(f"{src}: waves: a wave needs gravity (this scene's gravity is zero)")
+    g = -gravity[-1]
+    if any(abs(c) > 1e-12 for c in gravity[:-1]) or not g > 0:
+        raise SceneError(f"{src}: waves: waves need gravity down the vertical axis (the last), got "
+                         f"gravity = {list(gravity)}")
     maker = table.get("maker", "piston")
     if maker not in wv.MAKERS:
         raise _err(src, "maker", f"{maker!r} is not one of {', '.join(wv.MAKERS)}")
-    forms = [f for f in ("height", "sea_state", "file") if f in table]
+    forms = [f for f in ("height", "sea_state", "file", "stroke") if f in table]
     if len(forms) != 1:
         raise _err(src, forms[1] if len(forms) > 1 else "height",
                    "give the wave one way: height with period or length; sea_state (with scale, "
-                   "steepness); or file (the paddle's stroke as rows t, X)")
-    depth = max(b.max[-1] for b in fluid)
+                   "steepness); or the paddle's stroke as rows t, X (file, or stroke = [[t, X], ...])")
     left = min(b.min[0] for b in fluid)
     position = _number(src, "position", table.get("position", left))
     behind = [i for i, b in enumerate(fluid) if b.min[0] < position - 1e-9]
     if behind:
         raise _err(src, "position", f"fluid[{behind[0]}] starts at x = {fluid[behind[0]].min[0]}, "
                    f"behind the paddle's face at {position}: start the water at the paddle")
+    depth = _depth(src, fluid, position)
     values = dict(maker=maker, position=position, depth=depth, g=g)
     if "height" in table:
         values["height"] = _number(src, "height", table["height"], positive=True)
@@ -96,6 +120,9 @@ def parse_waves(src, table, *, tank_size, fluid, dp, wall_layers, t_end, g, base
         s = table["sea_state"]
         if isinstance(s, bool) or not isinstance(s, int):
             raise _err(src, "sea_state", f"expected a WMO sea state code (a whole number), got {s!r}")
+        if s not in wv.WMO_HS or s == 0:
+            raise _err(src, "sea_state", f"WMO sea state {s} has no wave here: give 1 to "
+                       f"{max(wv.WMO_HS)} (0 is calm water: leave out [waves])")
         values["sea_state"] = s
         values["scale"] = _number(src, "scale", table.get("scale", 1.0), positive=True)
         values["steepness"] = _number(src, "steepness", table.get("steepness", wv.DEFAULT_STEEPNESS),
@@ -104,12 +131,15 @@ def parse_waves(src, table, *, tank_size, fluid, dp, wall_layers, t_end, g, base
             if k in table:
                 raise _err(src, k, "a sea state's wave has its own period (give steepness)")
     else:
-        if not isinstance(table["file"], str):
-            raise _err(src, "file", f"expected a file name, got {table['file']!r}")
-        values["file"], values["series"] = _series(src, table["file"], base)
+        if "stroke" in table:  # inline (how a resolved scene is written: it needs no file)
+            values["series"] = _rows(src, "stroke", table["stroke"])
+        else:
+            if not isinstance(table["file"], str):
+                raise _err(src, "file", f"expected a file name, got {table['file']!r}")
+            values["file"], values["series"] = _series(src, table["file"], base)
         for k in ("period", "length", "scale", "steepness", "ramp", "phase", "crest", "order"):
             if k in table:
-                raise _err(src, k, "not with file (the time series is the whole motion)")
+                raise _err(src, k, f"not with {forms[0]} (the time series is the whole motion)")
     regular = "file" not in values
     values["ramp"] = _number(src, "ramp", table.get("ramp", 2.0), non_negative=True)
     order = table.get("order", 1)
@@ -139,10 +169,18 @@ def parse_waves(src, table, *, tank_size, fluid, dp, wall_layers, t_end, g, base
         wave = cfg.wave
         if wave is not None:
             wv.check_wave(wave, dp)
+            if not math.isfinite(cfg.ramp * wave.period):
+                raise wv.WaveError("ramp", f"a ramp of {cfg.ramp!r} periods never ends")
+        cfg = _check_stroke(src, cfg, tank_size, dp, wall_layers, t_end)
     except wv.WaveError as e:
-        raise _err(src, e.key if e.key in table else forms[0], str(e)) from None
-    cfg = _check_stroke(src, cfg, tank_size, dp, wall_layers, t_end)
+        key = "length" if e.key == "period" and "length" in table else e.key
+        raise _err(src, key if key in table else forms[0], str(e)) from None
     return _absorber(src, table, cfg, tank_size, wave)
+
+
+def forms_of(cfg) -> str:
+    return "stroke" if cfg.series and not cfg.file else "file" if cfg.series else \
+        "sea_state" if cfg.sea_state else "height"
 
 
 def paddle_thickness(dp, wall_layers) -> float:
@@ -151,7 +189,17 @@ def paddle_thickness(dp, wall_layers) -> float:
 
 
 def _check_stroke(src, cfg, tank_size, dp, wall_layers, t_end):
-    lo, hi = wv.stroke_extent(cfg.stroke(), t_end)
+    stroke = cfg.stroke()
+    x0 = stroke.at(0.0)[0]
+    if cfg.maker == "flap" and abs(x0) > 0.25 * dp:
+        raise _err(src, "phase" if cfg.regular else forms_of(cfg), f"the flap would start tilted "
+                   f"(X(0) = {x0:.4g} m at the still water level) against water laid upright: "
+                   f"start it upright (a ramp, a phase with sin(phase) = 0, or a stroke from X = 0)")
+    # a piston that starts off its rest position is placed with its face on the water at t = 0
+    # (assemble/waves.py): its stroke is taken about that start
+    lo, hi = (v - x0 for v in wv.stroke_extent(stroke, t_end))
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise _err(src, forms_of(cfg), f"the stroke is not finite ({lo}, {hi})")
     thick = paddle_thickness(dp, wall_layers)
     back = cfg.position - thick
     if cfg.maker == "piston":

@@ -43,18 +43,20 @@ def scene_to_dict(scene: Scene) -> dict:
 
 
 _WAVE_INPUT = {"height": ("height", "period", "length"), "sea_state": ("sea_state", "scale", "steepness"),
-               "file": ("file",)}
+               "stroke": ()}
 
 
 def waves_dict(w) -> dict:
     """The [waves] keys as given (the wave's form, its options that differ from the defaults)
     and the absorber's resolved zone."""
     from .model import WavesConfig
-    form = "file" if w.series else "sea_state" if w.sea_state else "height"
+    form = "stroke" if w.series else "sea_state" if w.sea_state else "height"
     out = {"maker": w.maker, "position": w.position}
     out |= {k: getattr(w, k) for k in _WAVE_INPUT[form] if getattr(w, k)}
+    if w.series:  # inline: the recorded scene needs no file (a resumed or replayed run)
+        out["stroke"] = _plain(w.series)
     for k in ("ramp", "order", "phase", "crest", "start"):
-        if getattr(w, k) != getattr(WavesConfig, k) and not (form == "file" and k != "start"):
+        if getattr(w, k) != getattr(WavesConfig, k) and not (form == "stroke" and k != "start"):
             out[k] = _plain(getattr(w, k))
     out["absorber"] = w.absorber
     if w.damping:

@@ -14,12 +14,12 @@ from scipy.optimize import minimize
 from sph_engine import waves as wv
 
 
-def window(t_end: float, start: float, period: float):
-    """(t0, t1): the last whole number of periods between start and t_end; None if under two."""
-    n = int(math.floor((t_end - start) / period + 1e-9))
+def window(end: float, start: float, period: float):
+    """(t0, t1): the last whole number of periods between start and end; None if under two."""
+    n = int(math.floor((end - start) / period + 1e-9))
     if n < 2:
         return None
-    return t_end - n * period, t_end
+    return end - n * period, end
 
 
 def harmonics(t, eta, omega: float, n: int = 2):
@@ -96,16 +96,29 @@ def zero_crossing_heights(t, eta):
     return float(np.mean(hs)) if hs else float("nan")
 
 
-def analyse(t, level, xs, wave: wv.RegularWave, t0: float, t1: float) -> dict:
+def group_velocity(omega: float, depth: float, g: float) -> float:
+    k = wv.wavenumber(omega, depth, g)
+    kd = k * depth
+    return 0.5 * omega / k * (1.0 + (2 * kd / math.sinh(2 * kd) if kd < 300 else 0.0))
+
+
+def analyse(t, level, xs, wave: wv.RegularWave, t0: float, t1: float, xs2=None,
+            level2=None) -> dict:
     """The wave train at gauges xs (from the paddle) over [t0, t1]: level (S, G) above the still
-    water level."""
+    water level. The second harmonic's bound and free parts are split over the gauges xs2
+    (level2) where given (those the free second harmonic has reached by t0), else over xs;
+    fewer than three: NaN."""
     sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     ts, eta = t[sel], level[sel]
     mean, c = harmonics(ts, eta, wave.omega, 2)
     s = split(xs, c[0], wave.k)
     xc = 0.5 * (xs[0] + xs[-1])
     k2 = wv.wavenumber(2 * wave.omega, wave.depth, wave.g)
-    bound, free = second_harmonic(xs, c[1], s.k, k2)
+    if xs2 is None:
+        xs2, c2 = xs, c[1]
+    else:
+        c2 = harmonics(ts, level2[sel], wave.omega, 2)[1][1] if len(xs2) else np.zeros(0)
+    bound, free = second_harmonic(xs2, c2, s.k, k2) if len(xs2) >= 3 else (math.nan, math.nan)
     length = 2 * math.pi / s.k
     height = 2 * float(s.incident_at(xc))
     return {
@@ -118,6 +131,6 @@ def analyse(t, level, xs, wave: wv.RegularWave, t0: float, t1: float) -> dict:
         "reflection": s.reflection(xc), "fit_residual": s.residual,
         "decay_per_wavelength": 1.0 - math.exp(-s.decay * wave.length),
         "second_bound": bound, "second_bound_theory": wv.bound_second_harmonic(wave.height, wave.k, wave.depth),
-        "second_free": free, "mean_level": float(np.mean(mean)),
+        "second_free": free, "second_gauges": int(len(xs2)), "mean_level": float(np.mean(mean)),
         "window": (float(t0), float(t1)),
     }

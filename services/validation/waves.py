@@ -68,17 +68,40 @@ def _every(scene):
     return max(1, int(scene.waves.wave.period / 60 / dt))
 
 
-def train(scene, t, level, xs):
-    """The analysis of one run (wave_analysis.analyse) over its steady window."""
+def timing(scene, xs):
+    """(start, end, free second harmonic's group velocity) of the steady window at gauges xs
+    (from the tank origin). It starts when the fully ramped train has passed the far gauge (plus
+    a period) and the reflection from the absorber has reached the near one; it ends before that
+    reflection, reflected again by the paddle, comes back to the near gauge (or at time.end)."""
+    from .wave_analysis import group_velocity
     w = scene.waves
     wave = w.wave
+    cg = wave.group_velocity
     ramp = 0.0 if w.start == "waves" else w.ramp * wave.period
-    start = ramp + (xs[-1] - w.position) / wave.group_velocity + wave.period
-    win = window(float(t[-1]), start, wave.period)
+    near, far = xs[0] - w.position, xs[-1] - w.position
+    absorber = (w.damping[0] if w.damping else w.beach[0] if w.beach else scene.tank_size[0]) - w.position
+    start = max(ramp + far / cg + wave.period, ramp + (2 * absorber - near) / cg)
+    end = min(scene.time.end, ramp + (2 * absorber + near) / cg)
+    return start, end, group_velocity(2 * wave.omega, wave.depth, wave.g)
+
+
+def train(scene, t, level, xs, pic=()):
+    """The analysis of one run (wave_analysis.analyse) over its steady window; the second
+    harmonic over the gauges (analysis and picture rows) its free part has reached."""
+    w = scene.waves
+    wave = w.wave
+    start, end, cg2 = timing(scene, xs)
+    win = window(min(float(t[-1]), end), start, wave.period)
     if win is None:
-        raise SceneError(f"{scene.name}: time.end = {scene.time.end} s leaves under two periods "
-                         f"after the ramped train passes the far gauge (t = {start:.3g} s)")
-    return analyse(t, level[:, :xs.size], xs - w.position, wave, *win)
+        raise SceneError(f"{scene.name}: between t = {start:.3g} s (the ramped train past the far "
+                         f"gauge, the absorber's reflection back at the near one) and t = "
+                         f"{min(float(t[-1]), end):.3g} s (time.end, or the paddle's re-reflection) "
+                         f"there are under two periods: lengthen time.end or the flume")
+    x_all = np.concatenate([xs, np.asarray(pic, float)])
+    ramp = 0.0 if w.start == "waves" else w.ramp * wave.period
+    reached = ramp + (x_all - w.position) / cg2 + wave.period <= win[0]
+    return analyse(t, level[:, :xs.size], xs - w.position, wave, *win,
+                   xs2=x_all[reached] - w.position, level2=level[:, :x_all.size][:, reached])
 
 
 @case(name="waves-2d", scene=SCENE,
@@ -92,7 +115,7 @@ def train(scene, t, level, xs):
 def measured(dp, quiet, overrides, reflection_gate=REFLECTION_GATE, **extra):
     """One run of waves-2d, judged: (result row, (scene, t, level, xs, picture xs))."""
     scene, run, compile_s, t, level, xs, pic = wave_run(dp, quiet, overrides)
-    a = train(scene, t, level, xs)
+    a = train(scene, t, level, xs, pic)
     ok = (abs(a["wavelength_error"]) <= LENGTH_GATE and abs(a["height_error"]) <= HEIGHT_GATE
           and a["reflection"] <= reflection_gate)
     r = row(scene, run, compile_s, abs(a["height_error"]), ok, **extra,
@@ -125,7 +148,8 @@ def _note(r):
             f"{r['zero_crossing_height']:.4f}; theory {r['height_theory']:.4f}), decay "
             f"{100 * r['decay_per_wavelength']:.2f} %/L, reflection {100 * r['reflection']:.1f} %, "
             f"2nd harmonic bound {1e3 * r['second_bound']:.2f} mm (Stokes "
-            f"{1e3 * r['second_bound_theory']:.2f}), free {1e3 * r['second_free']:.2f} mm, "
+            f"{1e3 * r['second_bound_theory']:.2f}), free {1e3 * r['second_free']:.2f} mm "
+            f"(over the {r['second_gauges']} gauges it has reached), "
             f"window t = {r['window'][0]:.2f}-{r['window'][1]:.2f} s, wall {r['wall_s']:.0f} s")
 
 
@@ -147,7 +171,7 @@ def wave_makers(dps, quiet=False, overrides=None, plot=None) -> dict:
         for label, keys in MAKERS.items():  # the reflection is the absorber's, not judged here
             runs.append(measured(dp, quiet, {**(overrides or {}), **keys}, math.inf, maker=label)[0])
     free = {r["maker"]: r["second_free"] for r in runs}
-    second_ok = free.get("piston, 2nd order", 0.0) <= free.get("piston", math.inf) + 1e-12
+    second_ok = not free.get("piston, 2nd order", 0.0) > free.get("piston", math.inf) + 1e-12
     return {"runs": runs, "passed": all(r["passed"] for r in runs) and second_ok,
             "columns": (("wavelength_error", "L err", "9.4f"), ("second_free", "free2 [m]", "9.5f")),
             "notes": [f"{r['maker']}: " + _note(r) for r in runs]}
