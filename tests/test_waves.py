@@ -437,3 +437,28 @@ def test_mdbc_takes_the_paddle_and_the_beach_normals(tmp_path, maker):
         face = rot @ np.array([1.0, 0.0])
         assert np.allclose(run.work.normals[:, k], face, atol=1e-12)
         assert abs(face[1]) > 1e-4  # it has turned
+
+
+def test_wave_case_figures_and_saved_records_from_a_synthetic_train(tmp_path):
+    """The cases' reading of a run without running one: a linear train at waves-2d's gauges
+    gives theory back through train(), the figures draw, and saved records analyse again."""
+    from services.validation import waves as case
+    scene = load_scene("waves-2d")
+    w = scene.waves
+    wave = w.wave
+    xs, pic = case.gauge_rows(scene)
+    x_all = np.concatenate([xs, pic])
+    t = np.arange(0.0, scene.time.end, 0.02)
+    theta = wave.k * (x_all[None, :] - w.position) - wave.omega * t[:, None]
+    level = 0.5 * wave.height * np.cos(theta)
+    a = case.train(scene, t, level, xs, pic)
+    assert abs(a["wavelength_error"]) < 1e-9 and abs(a["height_error"]) < 1e-9
+    assert a["reflection"] < 1e-9 and a["second_gauges"] >= 3
+    assert a["window"][1] <= scene.time.end and a["window"][1] - a["window"][0] >= 2 * wave.period - 1e-9
+    r = {"dp": scene.sph.dp, "wall_s": 1.0, "maker": "piston", **a}
+    case.draw(tmp_path / "w.png", [r], [(scene, t, level, xs, pic)])
+    case.draw_makers(tmp_path / "m.png", [r], [(scene, t, level, xs, pic)])
+    assert (tmp_path / "w.png").stat().st_size > 1000 and (tmp_path / "m.png").stat().st_size > 1000
+    case.save_records(tmp_path / "w.png", [(scene, t, level, xs, pic)])
+    again = case.reanalyse(tmp_path / f"w-dp{scene.sph.dp:g}.npz")
+    assert again["height"] == pytest.approx(a["height"], rel=1e-12)

@@ -133,6 +133,7 @@ def waves_2d(dps, quiet=False, overrides=None, plot=None) -> dict:
     finest = runs[int(np.argmin([r["dp"] for r in runs]))]
     if plot:
         draw(plot, runs, records)
+        save_records(plot, records)
     return {"runs": runs, "passed": finest["passed"],
             "columns": (("wavelength_error", "L err", "9.4f"), ("reflection", "refl", "9.4f"),
                         ("mean_level", "mwl [m]", "9.5f")),
@@ -163,18 +164,71 @@ MAKERS = {"piston": {"waves.maker": "piston"}, "flap": {"waves.maker": "flap"},
       gate=f"each maker's height within {HEIGHT_GATE:.0%} of theory and wavelength within "
            f"{LENGTH_GATE:.0%} at 1-2 L; the second-order piston's free second harmonic no larger "
            f"than the first-order piston's",
-      dps=(DPS[0],), dim=2, plots=False,
+      dps=(DPS[0],), dim=2, plots=True,
       summary="the same wave from a piston, a flap and a second-order piston")
 def wave_makers(dps, quiet=False, overrides=None, plot=None) -> dict:
-    runs = []
+    runs, records = [], []
     for dp in dps:
         for label, keys in MAKERS.items():  # the reflection is the absorber's, not judged here
-            runs.append(measured(dp, quiet, {**(overrides or {}), **keys}, math.inf, maker=label)[0])
+            r, record = measured(dp, quiet, {**(overrides or {}), **keys}, math.inf, maker=label)
+            runs.append(r)
+            records.append(record)
+    if plot:
+        draw_makers(plot, runs, records)
+        for (label, _), record in zip(MAKERS.items(), records):
+            save_records(str(plot).replace(".png", f"-{label.replace(', ', '-').replace(' ', '')}.png"),
+                         [record])
     free = {r["maker"]: r["second_free"] for r in runs}
     second_ok = not free.get("piston, 2nd order", 0.0) > free.get("piston", math.inf) + 1e-12
     return {"runs": runs, "passed": all(r["passed"] for r in runs) and second_ok,
             "columns": (("wavelength_error", "L err", "9.4f"), ("second_free", "free2 [m]", "9.5f")),
             "notes": [f"{r['maker']}: " + _note(r) for r in runs]}
+
+
+def save_records(plot, records):
+    """The gauge records beside the figure, PLOT-dpDP.npz (t, level above the still water level,
+    analysis and picture gauge x), so a run can be analysed again without running it again:
+    `python -m services.validation.waves PLOT-dpDP.npz` (with the scene's --set keys)."""
+    from pathlib import Path
+    base = Path(plot)
+    for scene, t, level, xs, pic in records:
+        np.savez_compressed(base.with_name(f"{base.stem}-dp{scene.sph.dp:g}.npz"), t=t,
+                            level=level, xs=xs, pic=pic, dp=scene.sph.dp)
+
+
+def reanalyse(path, overrides=None) -> dict:
+    """The analysis of saved gauge records (save_records) with the current code."""
+    d = np.load(path)
+    scene = case_scene(SCENE, float(d["dp"]), overrides)
+    return train(scene, d["t"], d["level"], d["xs"], d["pic"])
+
+
+def draw_makers(path, runs, records):
+    """The makers side by side: the record at 1.5 L (last periods) and the surface along the
+    flume at the end."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(2, 1, figsize=(9, 7))
+    for r, (scene, t, level, xs, pic) in zip(runs, records):
+        w = scene.waves
+        j = GAUGES_PER_L // 2
+        last = t >= t[-1] - 3 * w.wave.period
+        ax[0].plot(t[last], level[last, j], lw=1, label=f"{r['maker']}: H = {r['height']:.4f} m")
+        x_all = np.concatenate([xs, pic])
+        order = np.argsort(x_all)
+        ax[1].plot(x_all[order] - w.position, level[-1][order], lw=1, label=r["maker"])
+    ax[0].set_title(f"gauge at 1.5 L (theory H = {records[0][0].waves.wave.height:.4f} m)")
+    ax[0].set_xlabel("t [s]")
+    ax[0].set_ylabel("eta [m]")
+    ax[0].legend(fontsize=8)
+    ax[1].set_title("surface along the flume at the end")
+    ax[1].set_xlabel("x - x_paddle [m]")
+    ax[1].set_ylabel("eta [m]")
+    ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def draw(path, runs, records):
@@ -231,3 +285,11 @@ def draw(path, runs, records):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+    import tomllib
+    sets = {k: tomllib.loads(f"v = {v}")["v"] for k, v in (a.split("=", 1) for a in sys.argv[2:])}
+    print(json.dumps(reanalyse(sys.argv[1], sets or None), indent=1))
