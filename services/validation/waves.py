@@ -185,6 +185,106 @@ def wave_makers(dps, quiet=False, overrides=None, plot=None) -> dict:
             "notes": [f"{r['maker']}: " + _note(r) for r in runs]}
 
 
+STANDING_PERIODS = 3
+DAMPING_GATE = 0.05  # amplitude lost per period: at most 5 %
+
+
+def standing_tank(scene):
+    """The standing wave of waves-2d's wavelength (mode 1 of a closed tank L/2 long, depth d,
+    surface a cos(kx) at rest, a = H/2), hydrostatic under the local surface, with the scene's
+    [sph] options; returns (run, wave, tank length)."""
+    from sph_engine.eos import tait_b, tait_density
+    from sph_engine.kinds import FLUID
+    from sph_engine.particles import Particles, make_particles
+    from sph_engine.solver import prepare
+    import dataclasses
+    w = scene.waves
+    o = dataclasses.replace(scene.sph, body_boundary="none")  # no paddle: a closed tank
+    wave = w.wave
+    length, d, dp = 0.5 * wave.length, w.depth, o.dp
+    g = float(np.linalg.norm(o.gravity))
+    a = 0.5 * wave.height
+    top = d + a + dp
+    p = make_particles([length, top + 2 * dp], [([0.0, 0.0], [length, top])], dp,
+                       scene.wall_layers, o.rho0, o.c0, o.gamma, g)
+    fl = p.kind == FLUID
+    keep = ~fl | (p.pos[-1] < d + a * np.cos(wave.k * p.pos[0]))
+    p = Particles(*(x[..., keep] for x in p))
+    fl = p.kind == FLUID
+    head = np.maximum(d + a * np.cos(wave.k * p.pos[0, fl]) - p.pos[-1, fl], 0.0)
+    p.rho[fl] = tait_density(o.rho0 * g * head, o.rho0, tait_b(o.rho0, o.c0, o.gamma), o.gamma)
+    pad = (scene.wall_layers + 1) * dp
+    ghosts = None
+    if o.ghost_boundary:
+        from sph_engine.mdbc import wall_geometry
+        ghosts = wall_geometry(p.pos, p.kind, [length, top + 2 * dp])
+    run = prepare(p, o, [-pad, -pad], [length + pad, 2.0 * top + pad],
+                  fluid_box=([-0.5 * dp] * 2, [length + 0.5 * dp, 2.0 * top + pad]),
+                  boundary_geometry=ghosts)
+    return run, wave, length
+
+
+def standing_decay(t, mode, omega, period, periods):
+    """(amplitude per period of the first harmonic of the mode-1 signal, decay per period,
+    period of the signal from its zero crossings)."""
+    amps = []
+    for j in range(periods):
+        sel = (t >= j * period - 1e-9) & (t <= (j + 1) * period + 1e-9)
+        cols = [np.ones(sel.sum())] + [f(m * omega * t[sel]) for m in (1, 2) for f in (np.cos, np.sin)]
+        c = np.linalg.lstsq(np.stack(cols, 1), mode[sel], rcond=None)[0]
+        amps.append(float(np.hypot(c[1], c[2])))
+    rate = -np.polyfit(np.arange(periods) * period, np.log(amps), 1)[0]
+    up = np.flatnonzero(mode[:-1] * mode[1:] < 0)
+    zc = t[up] - mode[up] * (t[up + 1] - t[up]) / (mode[up + 1] - mode[up])
+    measured = 2.0 * float(np.mean(np.diff(zc))) if zc.size > 2 else float("nan")
+    return amps, 1.0 - math.exp(-rate * period), measured
+
+
+@case(name="standing-wave", scene=SCENE,
+      reference="linear theory: a standing wave (mode 1 of a closed tank L/2 long) keeps its "
+                "amplitude (real water loses under 1 % per period at this scale, in its boundary "
+                "layers) and its period T",
+      gate=f"amplitude lost per period at most {DAMPING_GATE:.0%}, period within 2 % of T, at the "
+           f"finest resolution",
+      dps=DPS, ladder=DPS, dim=2,
+      summary="numerical damping of a standing wave: what a resolution and options cost a wave")
+def standing_wave(dps, quiet=False, overrides=None, plot=None) -> dict:
+    """The numerical damping that waves meet, cheaply: waves-2d's wavelength as a standing wave
+    in a closed tank, its first-harmonic amplitude fitted period by period (the two end gauges'
+    antisymmetric part: mode 1 alone)."""
+    import time
+    from sph_engine.probes import surface_at
+    from sph_engine.solver import advance
+    runs = []
+    for dp in dps:
+        scene = case_scene(SCENE, dp, overrides)
+        run, wave, length = standing_tank(scene)
+        reach = 2.0 * scene.sph.h * 1.5
+        xs = np.array([[reach, length - reach]])
+        t, lv = [], []
+
+        def sample(r):
+            t.append(r.t)
+            lv.append(surface_at(xs, r.p.pos, r.p.rho, r.p.mass, r.p.kind, scene.sph) - scene.waves.depth)
+        t0 = time.perf_counter()
+        advance(run, 1e-12, max_steps=1)  # compile (or load the cache) apart from the stepping
+        compile_s = time.perf_counter() - t0
+        run.wall_s, run.wall_steps = 0.0, 0
+        advance(run, STANDING_PERIODS * wave.period, output_dt=wave.period / 40, on_output=sample)
+        t, lv = np.array(t), np.array(lv)
+        amps, decay, measured = standing_decay(t, 0.5 * (lv[:, 0] - lv[:, 1]), wave.omega,
+                                               wave.period, STANDING_PERIODS)
+        period_error = measured / wave.period - 1.0
+        runs.append(row(scene, run, compile_s, decay, decay <= DAMPING_GATE and abs(period_error) <= 0.02,
+                        per_height=round(wave.height / scene.sph.dp, 2), period_error=round(period_error, 5),
+                        amplitudes=[round(x, 5) for x in amps]))
+    finest = runs[int(np.argmin([r["dp"] for r in runs]))]
+    return {"runs": runs, "passed": finest["passed"],
+            "columns": (("period_error", "T err", "9.4f"),),
+            "notes": ["error = amplitude lost per period (first harmonic of mode 1); T err = "
+                      "measured period / T - 1"]}
+
+
 def save_records(plot, records):
     """The gauge records beside the figure, PLOT-dpDP.npz (t, level above the still water level,
     analysis and picture gauge x), so a run can be analysed again without running it again:
