@@ -462,3 +462,13 @@ def test_wave_case_figures_and_saved_records_from_a_synthetic_train(tmp_path):
     case.save_records(tmp_path / "w.png", [(scene, t, level, xs, pic)])
     again = case.reanalyse(tmp_path / f"w-dp{scene.sph.dp:g}.npz")
     assert again["height"] == pytest.approx(a["height"], rel=1e-12)
+
+
+def test_standing_decay_reads_a_damped_oscillation():
+    from services.validation.waves import standing_decay
+    t = np.arange(0.0, 4.5 + 1e-9, 1.5 / 40)
+    w = 2 * math.pi / 1.5 * 1.01  # 1 % faster than theory
+    mode = 0.07 * np.exp(-0.05 * t) * np.cos(w * t) + 0.004 * np.cos(2 * w * t)
+    amps, decay, period = standing_decay(t, mode, 2 * math.pi / 1.5, 1.5, 3)
+    assert decay == pytest.approx(1 - math.exp(-0.05 * 1.5), rel=0.02)
+    assert period == pytest.approx(1.5 / 1.01, rel=2e-3)

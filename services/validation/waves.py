@@ -234,9 +234,10 @@ def standing_decay(t, mode, omega, period, periods):
         c = np.linalg.lstsq(np.stack(cols, 1), mode[sel], rcond=None)[0]
         amps.append(float(np.hypot(c[1], c[2])))
     rate = -np.polyfit(np.arange(periods) * period, np.log(amps), 1)[0]
-    up = np.flatnonzero(mode[:-1] * mode[1:] < 0)
+    # up-crossings only: a second harmonic shifts up- and down-crossings opposite ways
+    up = np.flatnonzero((mode[:-1] < 0) & (mode[1:] >= 0))
     zc = t[up] - mode[up] * (t[up + 1] - t[up]) / (mode[up + 1] - mode[up])
-    measured = 2.0 * float(np.mean(np.diff(zc))) if zc.size > 2 else float("nan")
+    measured = float(np.mean(np.diff(zc))) if zc.size >= 2 else float("nan")
     return amps, 1.0 - math.exp(-rate * period), measured
 
 
