@@ -167,3 +167,14 @@ def test_probes_read_hydrostatics_and_gauges_the_level_and_the_front():
         assert r["error"] <= 0.02 and r["max_gauge_error_dp"] <= 0.25, r
         assert r["front_gap_over_tolerance"] <= 1.0, r
     assert res["passed"]
+
+
+def test_standing_wave_keeps_its_height_at_ten_particles_per_height():
+    """waves-2d's options (h = 2 dp) damp a standing wave of its wavelength by under 5 % per
+    period, its period within 2 % of linear theory, at the coarsest resolution (10 particles per
+    wave height; ~2 min). The flume itself (ditch validate waves-2d, ~30 min per resolution) is
+    not run here."""
+    from services.validation.waves import DPS
+    res = run_case("standing-wave", dps=[DPS[0]])
+    (r,) = res["runs"]
+    assert r["error"] <= 0.05 and abs(r["period_error"]) <= 0.02, r
