@@ -104,14 +104,6 @@ def train(scene, t, level, xs, pic=()):
                    xs2=x_all[reached] - w.position, level2=level[:, :x_all.size][:, reached])
 
 
-@case(name="waves-2d", scene=SCENE,
-      reference="linear theory: dispersion omega^2 = g k tanh(kd) and Biesel's piston transfer "
-                "function H/S (reference section 5); Stokes' bound second harmonic",
-      gate=f"at the finest resolution: wavelength within {LENGTH_GATE:.0%}, height within "
-           f"{HEIGHT_GATE:.0%} of theory at 1-2 L from the paddle; reflection below "
-           f"{REFLECTION_GATE:.0%}",
-      dps=DPS, ladder=DPS, dim=2, plots=True,
-      summary="regular waves from a piston: wavelength, height, reflection, mean level")
 def measured(dp, quiet, overrides, reflection_gate=REFLECTION_GATE, **extra):
     """One run of waves-2d, judged: (result row, (scene, t, level, xs, picture xs))."""
     scene, run, compile_s, t, level, xs, pic = wave_run(dp, quiet, overrides)
@@ -124,6 +116,14 @@ def measured(dp, quiet, overrides, reflection_gate=REFLECTION_GATE, **extra):
     return r, (scene, t, level, xs, pic)
 
 
+@case(name="waves-2d", scene=SCENE,
+      reference="linear theory: dispersion omega^2 = g k tanh(kd) and Biesel's piston transfer "
+                "function H/S (reference section 5); Stokes' bound second harmonic",
+      gate=f"at the finest resolution: wavelength within {LENGTH_GATE:.0%}, height within "
+           f"{HEIGHT_GATE:.0%} of theory at 1-2 L from the paddle; reflection below "
+           f"{REFLECTION_GATE:.0%}",
+      dps=DPS, ladder=DPS, dim=2, plots=True,
+      summary="regular waves from a piston: wavelength, height, reflection, mean level")
 def waves_2d(dps, quiet=False, overrides=None, plot=None) -> dict:
     runs, records = [], []
     for dp in dps:
