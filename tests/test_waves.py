@@ -472,3 +472,13 @@ def test_standing_decay_reads_a_damped_oscillation():
     amps, decay, period = standing_decay(t, mode, 2 * math.pi / 1.5, 1.5, 3)
     assert decay == pytest.approx(1 - math.exp(-0.05 * 1.5), rel=0.02)
     assert period == pytest.approx(1.5 / 1.01, rel=2e-3)
+
+
+@pytest.mark.parametrize("name", ["waves-2d", "wave-makers"])
+def test_the_wave_cases_run_through_the_registry(name):
+    """Through run_case as `ditch validate` calls it: a run too short for the steady window is
+    a clear error after the run (the analysis itself: the synthetic-train test)."""
+    from services.validation.registry import run_case
+    from services.validation.waves import DPS
+    with pytest.raises(SceneError, match="under two periods"):
+        run_case(name, [DPS[0]], quiet=True, overrides={"time.end": 0.01})
