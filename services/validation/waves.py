@@ -91,11 +91,12 @@ def train(scene, t, level, xs, pic=()):
     w = scene.waves
     wave = w.wave
     start, end, cg2 = timing(scene, xs)
-    win = window(min(float(t[-1]), end), start, wave.period)
+    last = float(t[-1]) if len(t) else 0.0
+    win = window(min(last, end), start, wave.period)
     if win is None:
         raise SceneError(f"{scene.name}: between t = {start:.3g} s (the ramped train past the far "
                          f"gauge, the absorber's reflection back at the near one) and t = "
-                         f"{min(float(t[-1]), end):.3g} s (time.end, or the paddle's re-reflection) "
+                         f"{min(last, end):.3g} s (time.end, or the paddle's re-reflection) "
                          f"there are under two periods: lengthen time.end or the flume")
     x_all = np.concatenate([xs, np.asarray(pic, float)])
     ramp = 0.0 if w.start == "waves" else w.ramp * wave.period
