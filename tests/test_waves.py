@@ -408,7 +408,7 @@ density = 500.0
 
 @pytest.mark.parametrize("maker", ["piston", "flap"])
 def test_mdbc_takes_the_paddle_and_the_beach_normals(tmp_path, maker):
-    from services.assemble.run import boundary_geometry, build_run
+    from services.assemble.run import build_run
     from sph_engine.solver import advance
     waves = {**GOOD, "maker": f"'{maker}'", "position": 0.45 if maker == "flap" else 0.3,
              "absorber": "'beach'", "beach": "{ start = 1.5, slope = 0.3 }"}
