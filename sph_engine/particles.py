@@ -45,6 +45,11 @@ class Particles(NamedTuple):
         return self.pos.shape[0]
 
 
+def concat(parts) -> "Particles":
+    """Particle sets joined in order, each field contiguous."""
+    return Particles(*(np.ascontiguousarray(np.concatenate(a, axis=-1)) for a in zip(*parts)))
+
+
 def _grid_points(axes):
     """Cartesian product of 1D coordinate arrays -> (dim, M)."""
     mesh = np.meshgrid(*axes, indexing="ij")

@@ -7,7 +7,7 @@ import numpy as np
 from sph_engine.bodies import BodyParticles
 from sph_engine.eos import hydrostatic_density, tait_b
 from sph_engine.kinds import BODY, FLUID
-from sph_engine.particles import Particles, make_particles
+from sph_engine.particles import Particles, concat, make_particles
 from sph_engine.solver import Run, prepare
 
 from ..scene import Scene, wall_layers
@@ -68,8 +68,7 @@ def add_bodies(scene: Scene, p: Particles, link_factory=None):
         if test is not None:  # the guard catches fluid tunnelling into the body every step
             links[-1].deep_inside = test
     parts[0] = Particles(*(a[..., keep] for a in p))
-    merged = Particles(*(np.ascontiguousarray(np.concatenate(arrs, axis=-1))
-                         for arrs in zip(*parts)))
+    merged = concat(parts)
     return merged, links
 
 
@@ -91,7 +90,7 @@ def build_run(scene: Scene, link_factory=None) -> Run:
         p, links = add_bodies(scene, p, link_factory)
     if w is not None:  # the paddle's link after the bodies': body k is still links[k]
         plate, maker = waves.paddle(scene, int(p.pid.max()) + 1)
-        p = waves._concat([p, plate])
+        p = concat([p, plate])
         links.append(maker)
     lo, hi = scene.domain()
     # fluid may not go more than dp/2 into a wall or the floor (the wall surface is the tank's)

@@ -6,15 +6,11 @@ import numpy as np
 from sph_engine.bodies import BodyParticles, box_surface
 from sph_engine.eos import hydrostatic_density, tait_b, tait_density
 from sph_engine.kinds import BODY, FLUID, WALL
-from sph_engine.particles import Particles
+from sph_engine.particles import Particles, concat
 from sph_engine.wavemaker import WaveMaker, beach_particles, beach_surface
 
 from ..scene import Scene
 from ..scene.parse_waves import paddle_thickness
-
-
-def _concat(parts):
-    return Particles(*(np.ascontiguousarray(np.concatenate(a, axis=-1)) for a in zip(*parts)))
 
 
 def paddle(scene: Scene, first_pid: int):
@@ -77,7 +73,7 @@ def add_beach(scene: Scene, p: Particles):
     beach = Particles(pos=pts, vel=np.zeros_like(pts), rho=rho,
                       mass=np.full(k, o.rho0 * o.dp ** scene.dim), kind=np.full(k, WALL, np.int8),
                       pid=np.arange(first, first + k, dtype=np.int32))
-    return _concat([p, beach]), (first, normals, depth)
+    return concat([p, beach]), (first, normals, depth)
 
 
 def lay_wave_field(scene: Scene, p: Particles) -> Particles:
@@ -108,7 +104,7 @@ def lay_wave_field(scene: Scene, p: Particles) -> Particles:
     added = Particles(pos=extra, vel=np.zeros_like(extra), rho=np.full(k, o.rho0),
                       mass=p.mass[first_of[j]], kind=np.full(k, FLUID, np.int8),
                       pid=np.arange(first, first + k, dtype=np.int32))
-    p = _concat([p, added])
+    p = concat([p, added])
     fluid = p.kind == FLUID
     eta = wv.surface(wave, p.pos[0], 0.0, w.position, phase)
     keep = ~fluid | (p.pos[-1] < w.depth + eta)
