@@ -11,6 +11,11 @@ A rotor model is a class with
         `state_arrays`). environment is an `Environment`.
     save_state() -> object, restore_state(object)      (optional, for models with memory)
 
+A model that acts along its shaft (rotor/shaft.py) turns the body's attitude and the hub offset
+`environment.hub` into a force at the hub and returns that force with its moment r_hub x F
+(plus any torque) about the CG. The Environment only grows fields with defaults, so a model
+written against an older one keeps working.
+
 Models are stateless between calls unless they implement save/restore. The same class serves
 live runs (the rotor service, or in-process) and replays of recorded body states.
 """
@@ -26,6 +31,8 @@ class Environment:
     weight: float            # [N] the body's weight m g
     rho_air: float = 1.225   # [kg/m^3]
     up: tuple = (0.0, 0.0, 1.0)
+    hub: tuple = (0.0, 0.0, 0.0)   # [m] the hub's offset from the CG, body axes (scene [rotor] hub)
+    wind: tuple = (0.0, 0.0, 0.0)  # [m/s] the air's velocity, world axes
 
 
 def state_arrays(s):

@@ -114,4 +114,5 @@ class SpoolDown:
         return _thrust_vector(self.thrust(t, env), env)
 
 
-BUILTIN = {c.name: c for c in (ConstantFraction, MomentumGroundEffect, SpoolDown)}
+BUILTIN = {c.name: c for c in (ConstantFraction, MomentumGroundEffect, SpoolDown)}  # + registry's
+

@@ -3,7 +3,10 @@
 import importlib
 from importlib import metadata
 
-from .models import BUILTIN
+from . import models
+from .shaft import ShaftRotor
+
+BUILTIN = {**models.BUILTIN, ShaftRotor.name: ShaftRotor}
 
 ENTRY_POINT_GROUP = "ditchsim.rotor_models"
 

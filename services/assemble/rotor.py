@@ -24,7 +24,8 @@ def rotor_of(scene, body):
         x, q, _, _ = state_arrays(state)
         hub_z = x[vertical] + (quat.to_matrix(q) @ hub)[vertical]
         level = water if water_level is None else water_level
-        return checked_step(model, name, t, state, Environment(hub_height=hub_z - level, weight=weight))
+        return checked_step(model, name, t, state, Environment(hub_height=hub_z - level, weight=weight,
+                                                             hub=tuple(hub)))
     wrench.model = model
     return wrench
 
