@@ -204,3 +204,14 @@ def test_a_scene_passes_its_hub_to_the_model():
     f, m = rotor_of(scene, body)(0.0, st)
     assert f[2] == pytest.approx(2 / 3 * body.props.mass * 9.81, rel=1e-2)  # ground effect: > 2/3
     assert m[1] == pytest.approx(-0.2 * f[2], rel=1e-9)
+
+
+def test_validate_rotor_inflow_case_passes_and_draws(tmp_path):
+    from services.validation.common import format_table
+    from services.validation.registry import run_case
+    res = run_case("rotor-inflow", plot=str(tmp_path / "r.png"))
+    assert res["passed"] and (tmp_path / "r.png").stat().st_size > 10_000
+    power = [r for r in res["runs"] if r["check"] == "power full scale"]
+    best = min(power, key=lambda r: r["value"])
+    assert 20.0 <= best["x"] <= 50.0  # the bucket's bottom, between hover and high speed
+    assert "Glauert mu/lh" in format_table(res)

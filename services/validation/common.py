@@ -33,18 +33,25 @@ def row(scene, run, compile_s, error, passed, **extra):
 
 def format_table(result: dict) -> str:
     """The case as a text table; a case may name extra per-run columns (key, header, format
-    spec 9 wide) and notes explaining them."""
+    spec 9 wide) and notes explaining them, or (no SPH run) all its columns as "fields"."""
     cols = result.get("columns", ())
     lines = [f"{result['case']}: {result['reference']}", f"gate: {result['gate']}"]
     if result.get("overrides"):
         lines.append("with " + ", ".join(f"{k} = {v!r}" for k, v in result["overrides"].items()))
-    lines += [
-             f"{'dp [m]':>10} {'particles':>10} {'steps':>8} {'wall [s]':>9} {'error':>9}"
-             + "".join(f" {head:>9}" for _, head, _ in cols) + "  result"]
-    for r in result["runs"]:
-        lines.append(f"{r['dp']:>10.4g} {r['particles']:>10d} {r['steps']:>8d} {r['wall_s']:>9.2f} "
-                     f"{r['error']:>9.4f}" + "".join(f" {r[key]:{fmt}}" for key, _, fmt in cols)
-                     + f"  {'pass' if r['passed'] else 'FAIL'}")
+    if "fields" in result:  # a case with no SPH run names all its columns
+        cols = result["fields"]
+        lines.append(" ".join(f"{head:>9}" for _, head, _ in cols) + "  result")
+        for r in result["runs"]:
+            lines.append(" ".join(f"{r[key]:{fmt}}" for key, _, fmt in cols)
+                         + f"  {'pass' if r['passed'] else 'FAIL'}")
+    else:
+        lines.append(f"{'dp [m]':>10} {'particles':>10} {'steps':>8} {'wall [s]':>9} {'error':>9}"
+                     + "".join(f" {head:>9}" for _, head, _ in cols) + "  result")
+        for r in result["runs"]:
+            lines.append(f"{r['dp']:>10.4g} {r['particles']:>10d} {r['steps']:>8d} "
+                         f"{r['wall_s']:>9.2f} {r['error']:>9.4f}"
+                         + "".join(f" {r[key]:{fmt}}" for key, _, fmt in cols)
+                         + f"  {'pass' if r['passed'] else 'FAIL'}")
     lines += result.get("notes", [])
     lines.append("PASSED" if result["passed"] else "FAILED")
     return "\n".join(lines)
