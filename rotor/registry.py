@@ -1,5 +1,5 @@
 """Finding rotor models: built-ins, the entry-point group `ditchsim.rotor_models`, or a
-`module:Class` path given in the scene. Nothing of this project needs editing to add one."""
+`module:Class` path given in the scene, or an FMU (`fmu:PATH`). Nothing of this project needs editing to add one."""
 import importlib
 from importlib import metadata
 
@@ -25,7 +25,11 @@ def available() -> dict:
 
 
 def load_class(name: str):
-    """The class of model `name` (built-in, entry point, or module:Class)."""
+    """The class of model `name` (built-in, entry point, module:Class, or fmu:PATH)."""
+    if name.startswith("fmu:"):  # an FMI co-simulation unit (rotor/fmu.py)
+        import functools
+        from .fmu import FmuRotor
+        return functools.partial(FmuRotor, name[4:])
     models = available()
     if name in models:
         where, obj = models[name]

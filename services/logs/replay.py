@@ -3,6 +3,7 @@ open-loop against the recorded body states and write a new log beside the record
 import dataclasses
 import sys
 import time
+from pathlib import Path
 
 import schemas
 
@@ -74,6 +75,10 @@ def replay_rotor(path, model: str, params: dict, out, hub=None) -> dict:
     if not scene.bodies:
         raise LogError(f"{path}: the recorded scene has no body; a rotor needs one")
     old = scene.rotor
+    if model.startswith("fmu:"):  # the recorded scene holds the FMU's absolute path
+        model = "fmu:" + str(Path(model[4:]).expanduser().resolve())
+    if not params and old is not None and old.model == model:
+        params = old.param_dict  # the recorded model again: with its recorded parameters
     cfg = RotorConfig(model=model, params=tuple(sorted(params.items())),
                       hub=tuple(hub) if hub is not None else (old.hub if old else (0.0, 0.0, 0.0)))
     scene = dataclasses.replace(scene, rotor=cfg)

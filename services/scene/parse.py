@@ -323,6 +323,8 @@ def _parse_rotor(src, table, has_body):
         raise _err(src, "rotor", "a rotor needs a [[body]] to act on")
     table = dict(table)
     model = _scalar(src, "rotor.model", table.pop("model", "constant-fraction"), str)
+    if model.startswith("fmu:"):  # an FMU's path is relative to the scene file
+        model = "fmu:" + str((Path(_base_dir(src)) / Path(model[4:]).expanduser()).resolve())
     hub = _vector(src, "rotor.hub", table.pop("hub"), 3) if "hub" in table else (0.0, 0.0, 0.0)
     cfg = RotorConfig(model=model, params=tuple(sorted(table.items())), hub=hub)
     from rotor import RotorModelError, make_model
