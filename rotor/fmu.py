@@ -152,7 +152,7 @@ class FmuRotor:
         self.unzipdir = extract(str(self.path))
         self._cleanup = weakref.finalize(self, _free, None, self.unzipdir)
         try:
-            fmu = instantiate_fmu(self.unzipdir, self.md, "CoSimulation")
+            fmu = instantiate_fmu(self.unzipdir, self.md, "CoSimulation", require_functions=False)
         except Exception as e:
             raise FmuError(f"{self._who()}: could not be instantiated ({type(e).__name__}: {e})") from None
         self.fmu = fmu

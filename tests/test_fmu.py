@@ -1,5 +1,6 @@
 """Rotor models as FMUs (rotor/fmu.py): the suite builds its own FMI 2.0 co-simulation FMU from C
-(tests/fmu/rotor_lag.c: thrust following fraction x weight through a first-order lag), runs it
+(tests/fmu/rotor_lag.c: thrust following fraction x weight through a first-order lag; FMI 2.0
+and 3.0 builds of it), runs it
 against the analytic lag, saves and restores its state, runs it live over the stack and in
 `ditch replay`, and checks the errors of a broken FMU or mapping."""
 import math
@@ -21,9 +22,10 @@ MAP = {"inputs": {"weight": "weight", "hub_height": "hub_height"},
        "outputs": {"thrust": "thrust", "torque": "torque"}}
 
 
-@pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    return build_fmu(tmp_path_factory.mktemp("fmu"))
+@pytest.fixture(scope="module", params=["2.0", "3.0"])
+def fmu(request, tmp_path_factory):
+    """The test FMU, built once per FMI version."""
+    return build_fmu(tmp_path_factory.mktemp("fmu"), version=request.param)
 
 
 def model(path, **params):
@@ -85,8 +87,10 @@ def test_broken_fmus_are_named(fmu, tmp_path):
     (tmp_path / "junk.fmu").write_text("not a zip")
     with pytest.raises(RotorModelError, match="junk.fmu: not a readable FMU"):
         make_model(f"fmu:{tmp_path / 'junk.fmu'}", MAP)
+    from fmpy import read_model_description
+    version = read_model_description(str(fmu)).fmiVersion
     renamed = [("W",) + v[1:] if v[0] == "weight" else v for v in VARIABLES]
-    other = build_fmu(tmp_path, "renamed.fmu", renamed)
+    other = build_fmu(tmp_path, "renamed.fmu", renamed, version=version)
     with pytest.raises(RotorModelError, match="renamed.fmu: inputs.weight: the FMU has no variable 'weight' "
                                               "\\(its inputs: W, hub_height\\)"):
         make_model(f"fmu:{other}", MAP)
@@ -103,7 +107,7 @@ def test_broken_fmus_are_named(fmu, tmp_path):
         checked_step(model(fmu, start={"tau": 0.0}), "x", 0.0, STATE, env)
     # without state saving there is no checkpoint, and the run is told at its start
     from services.assemble.rotor import check_rotor_state
-    nosave = build_fmu(tmp_path, "nosave.fmu", can_save=False)
+    nosave = build_fmu(tmp_path, "nosave.fmu", can_save=False, version=version)
     with pytest.raises(RotorModelError, match="cannot save its state"):
         check_rotor_state(make_model(f"fmu:{nosave}", MAP), "nosave")
 
