@@ -60,6 +60,8 @@ def _description3(variables, flag):
         if start is not None:
             attrs += f' start="{start}"'
         rows.append(f"    <Float64 {attrs}/>")
+    rows.append(f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
+                f'variability="continuous"/>')  # FMI 3 wants its independent variable declared
     outs = "".join(f'<Output valueReference="{i}"/>' for i, v in enumerate(variables) if v[1] == "output")
     init = outs.replace("Output", "InitialUnknown")
     return f"""<?xml version="1.0" encoding="UTF-8"?>
