@@ -37,7 +37,11 @@ QUANTITIES = {
     "r": "body rate about body z [rad/s]",
     "roll": "roll angle (Z-Y-X Euler) [rad]", "pitch": "pitch angle [rad]", "yaw": "yaw angle [rad]",
     "qw": "attitude quaternion w", "qx": "quaternion x", "qy": "quaternion y", "qz": "quaternion z",
+    "collective": "flight controller's collective increment [deg] (0 without one)",
+    "cyclic_long": "controller's longitudinal cyclic [deg]", "cyclic_lat": "controller's lateral cyclic [deg]",
+    "in_contact": "1 once the fuselage has touched the water, else 0",
 }
+CONTROLS = ("collective", "cyclic_long", "cyclic_lat")
 OUTPUTS = {"force": 3, "moment": 3, "thrust": 1, "torque": 1}
 
 
@@ -108,6 +112,7 @@ class FmuRotor:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise FmuError(f"{self._who()}: start.{name} must be a finite number, got {value!r}")
             self.start.append((var, float(value)))
+        self.accepts_controls = any(ours in CONTROLS for ours, _ in self.inputs)
         rotation = params.get("rotation", "ccw")
         if rotation not in ("ccw", "cw"):
             raise FmuError(f"{self._who()}: rotation must be \"ccw\" or \"cw\", got {rotation!r}")
@@ -285,7 +290,10 @@ def _quantities(t, state, env) -> dict:
     roll = math.atan2(rot[2, 1], rot[2, 2])
     pitch = -math.asin(max(-1.0, min(1.0, rot[2, 0])))
     yaw = math.atan2(rot[1, 0], rot[0, 0])
-    return {"time": float(t), "hub_height": float(env.hub_height), "weight": float(env.weight),
+    c = env.controls or {}
+    return {**{k: float(c.get(k, 0.0)) for k in CONTROLS},
+            "in_contact": 0.0 if env.contact_time is None else 1.0,
+            "time": float(t), "hub_height": float(env.hub_height), "weight": float(env.weight),
             "rho_air": float(env.rho_air), "x": x[0], "y": x[1], "z": x[2],
             "vx": v[0], "vy": v[1], "vz": v[2], "u": vb[0], "v": vb[1], "w": vb[2],
             "p": wb[0], "q": wb[1], "r": wb[2], "roll": roll, "pitch": pitch, "yaw": yaw,

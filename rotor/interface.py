@@ -20,6 +20,7 @@ Models are stateless between calls unless they implement save/restore. The same 
 live runs (the rotor service, or in-process) and replays of recorded body states.
 """
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -33,6 +34,10 @@ class Environment:
     up: tuple = (0.0, 0.0, 1.0)
     hub: tuple = (0.0, 0.0, 0.0)   # [m] the hub's offset from the CG, body axes (scene [rotor] hub)
     wind: tuple = (0.0, 0.0, 0.0)  # [m/s] the air's velocity, world axes
+    # a flight controller's commands, increments on the model's own settings [deg]:
+    # {"collective": .., "cyclic_long": .., "cyclic_lat": ..}; None without a controller
+    controls: Optional[dict] = None
+    contact_time: Optional[float] = None  # [s] when the fuselage first touched the water
 
 
 def state_arrays(s):

@@ -54,10 +54,13 @@ class ShaftRotor:
       anti_torque: "ideal" (default: the yaw reaction is cancelled), "tail-rotor" (a force at
         tail_rotor [m] that cancels it about the shaft) or "none" (the reaction acts)
       z_min_over_R: ground-effect clip (default 0.5); rho_air from the Environment
-      tau, torque ("quadratic" | "constant"), t_start: spool-down of Omega as spool-down's
+      tau, torque ("quadratic" | "constant"), t_start: spool-down of Omega as spool-down's;
+        t_start = "contact": from when the fuselage first touches the water
+    A flight controller's increments (Environment.controls) add to collective and cyclic.
     """
 
     name = "shaft-rotor"
+    accepts_controls = True
     params = {"radius", "omega", "collective", "fraction", "cyclic_long", "cyclic_lat", "shaft_tilt",
               "forward", "up", "solidity", "lift_slope", "cd0", "twist", "rotation", "anti_torque",
               "tail_rotor", "z_min_over_R", "tau", "torque", "t_start"}
@@ -114,15 +117,19 @@ class ShaftRotor:
         self.torque = params.get("torque", "quadratic")
         if self.torque not in ("quadratic", "constant"):
             raise ValueError(f"rotor {n}: torque must be quadratic or constant, got {self.torque!r}")
-        self.t_start = number(n, params, "t_start", 0.0)
+        self.t_start = "contact" if params.get("t_start") == "contact" else number(n, params, "t_start", 0.0)
         if self.tau is None and ("torque" in params or "t_start" in params):
             raise ValueError(f"rotor {n}: torque and t_start describe a spool-down: give tau as well")
 
-    def omega(self, t) -> float:
-        """Rotor speed [rad/s]: Omega0, or Omega0 sqrt(spool factor) after t_start."""
+    def omega(self, t, contact_time=None) -> float:
+        """Rotor speed [rad/s]: Omega0, or Omega0 sqrt(spool factor) after t_start (or after
+        the contact, with t_start = "contact")."""
         if self.tau is None:
             return self.omega0
-        return self.omega0 * math.sqrt(spool_factor(t - self.t_start, self.tau, self.torque))
+        start = contact_time if self.t_start == "contact" else self.t_start
+        if start is None:
+            return self.omega0
+        return self.omega0 * math.sqrt(spool_factor(t - start, self.tau, self.torque))
 
     def theta0(self, env) -> float:
         """The collective [rad]: given, or trimmed to fraction x weight in hover (OGE, Omega0)."""
@@ -140,8 +147,12 @@ class ShaftRotor:
         rot = quat.to_matrix(np.asarray(q, float))
         hub = rot @ np.asarray(env.hub, float)
         shaft, fwd, right = rot @ self.shaft, rot @ self.forward, rot @ self.right
-        omega = self.omega(t)
-        out = {"omega": omega, "theta0": self.theta0(env), "hub": hub}
+        omega = self.omega(t, env.contact_time)
+        c = env.controls or {}
+        theta0 = self.theta0(env) + c.get("collective", 0.0) * DEG
+        cyclic = (self.cyclic[0] + c.get("cyclic_long", 0.0) * DEG,
+                  self.cyclic[1] + c.get("cyclic_lat", 0.0) * DEG)
+        out = {"omega": omega, "theta0": theta0, "cyclic": cyclic, "hub": hub}
         zero = np.zeros(3)
         if omega * self.radius < 1e-9:  # the rotor has stopped
             out.update(force=zero, moment=zero, thrust=0.0, torque=0.0, power=0.0, mu=0.0, lam=0.0,
@@ -149,7 +160,6 @@ class ShaftRotor:
             return out
         tip = omega * self.radius
         air = np.asarray(env.wind, float) - (np.asarray(v, float) + np.cross(w, hub))  # at the hub
-        theta0 = out["theta0"]
         # the tip-path plane: the shaft tilted by cyclic and by blowback (angles from the shaft,
         # each in its own direction), whose mu and lambda are those of the tilted plane: a
         # fixed point, a few passes for tilts of a few degrees
@@ -172,7 +182,7 @@ class ShaftRotor:
             sideways = air - float(air @ shaft) * shaft  # the wind across the shaft
             size = float(np.linalg.norm(sideways))
             downwind = sideways / size if size > 1e-12 * tip else np.zeros(3)
-            tilt = shaft + math.tan(self.cyclic[0]) * fwd + math.tan(self.cyclic[1]) * right \
+            tilt = shaft + math.tan(cyclic[0]) * fwd + math.tan(cyclic[1]) * right \
                 + math.tan(a1) * downwind
             tilt /= np.linalg.norm(tilt)
             moved = float(np.abs(tilt - disk).max())

@@ -126,7 +126,7 @@ def test_descriptor_keeps_the_names_the_logs_embed(gen, tmp_path):
         for f in m.field:
             f.ClearField("json_name")
     assert written == fd
-    assert len(fd.message_type) == 13
+    assert len(fd.message_type) == 14
     for m in fd.message_type:
         assert getattr(schemas, m.name).DESCRIPTOR.full_name == f"ditch.v1.{m.name}"
         assert m.name in schemas.__all__

@@ -61,6 +61,17 @@ def body_loads(body: rigid_body.Body, fluid_force, g3, rotor_force=None) -> np.n
     return total
 
 
+def with_airframe(airframe, state, rotor_force, rotor_moment):
+    """The rotor's wrench plus the fuselage's aerodynamic loads of [airframe] (None: unchanged,
+    no work). One formula for the in-process link and the body service."""
+    if airframe is None:
+        return rotor_force, rotor_moment
+    from .rotor import airframe_loads
+    af, am = airframe_loads(airframe, state)
+    return (af if rotor_force is None else rotor_force + af,
+            am if rotor_moment is None else rotor_moment + am)
+
+
 def hub_probe(state, hub, dim, probe_radius, half_size):
     """(horizontal hub position, probe radius, body footprint box) in the SPH dimension, for
     the free-surface level a rotor sees."""
@@ -78,13 +89,14 @@ class InProcessBody:
 
     def __init__(self, geometry, body: rigid_body.Body,
                  state: rigid_body.BodyState, gravity, dim: int, rotor=None, rotor_probe=None,
-                 kinematics=None):
+                 kinematics=None, airframe=None):
         self.geometry, self.body, self.state, self.dim = geometry, body, state, dim
         self.kinematics = kinematics  # a fixed or prescribed body's motion (assemble/bodies.py)
         if kinematics is not None:
             self.state = kinematics.initial()
         self.g3 = gravity_3d(gravity, dim)
         self.rotor, self.rotor_probe = rotor, rotor_probe
+        self.airframe = airframe  # the scene's [airframe] (fuselage aerodynamics) or None
         self.water_level = None
         self.history = []  # (t, x, v, acc, fluid force, fluid moment): what a user plots
         if rotor is not None and rotor_probe is not None:
@@ -100,6 +112,7 @@ class InProcessBody:
     def advance(self, wrench, dt: float, t: float):
         f, m = wrench_to_3d(wrench, self.dim)
         rf, rm = self.rotor(t, self.state, self.water_level) if self.rotor is not None else (None, None)
+        rf, rm = with_airframe(self.airframe, self.state, rf, rm)
         total = body_loads(self.body, f, self.g3, rf)
         moment = m if rm is None else m + rm
         if self.kinematics is not None:  # the loads do not move it; they are still logged

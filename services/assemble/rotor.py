@@ -7,27 +7,159 @@ from rigid_body import quaternion as quat
 
 def rotor_of(scene, body):
     """The scene's rotor as a callable (t, state, water_level=None) -> (force, moment) [world],
-    or None. Without a measured level the hub height is taken above the still-water level."""
+    or None. Without a measured level the hub height is taken above the still-water level.
+    With a [controller], the controller flies the model; `wrench.model` is then the Flight that
+    holds both (what checkpoints save), `wrench.last` the RotorState of the latest call."""
     if scene.rotor is None:
         return None
-    from rotor import Environment, make_model, state_arrays
+    from rotor import make_model
     g = float(np.linalg.norm(scene.sph.gravity))
     model = make_model(scene.rotor.model, scene.rotor.param_dict)
-    weight = body.props.mass * g
-    hub = np.asarray(scene.rotor.hub, float)
+    flight = Flight(scene, body, model, g)
     water = scene.sph.still_water_level
-    vertical = 2  # rigid-body (3D) frame: z up
-
-    name = scene.rotor.model
 
     def wrench(t, state, water_level=None):
-        x, q, _, _ = state_arrays(state)
-        hub_z = x[vertical] + (quat.to_matrix(q) @ hub)[vertical]
-        level = water if water_level is None else water_level
-        return checked_step(model, name, t, state, Environment(hub_height=hub_z - level, weight=weight,
-                                                             hub=tuple(hub)))
-    wrench.model = model
+        return flight(t, state, water if water_level is None else water_level)
+    wrench.model = flight if flight.controller is not None or flight.watches_contact else model
+    wrench.flight = flight
     return wrench
+
+
+class Flight:
+    """The rotor model and what flies it: the flight controller (optional) and the watch for the
+    fuselage's first contact with the water (its lowest point at the level under the hub), which
+    freezes the controller and starts a `t_start = "contact"` spool-down. One object the rotor
+    service steps, saves and restores."""
+
+    def __init__(self, scene, body, model, g):
+        from rotor import Environment
+        self.model, self.name = model, scene.rotor.model
+        self.weight = body.props.mass * g
+        self.mass, self.g = body.props.mass, g
+        self.hub = np.asarray(scene.rotor.hub, float)
+        self.env0 = Environment(hub_height=0.0, weight=self.weight, hub=tuple(self.hub))
+        self.points = contact_points(scene.bodies[0].shape)
+        self.airframe = scene.airframe
+        self.contact_time = None
+        self.controller = None
+        if scene.controller is not None:
+            from rotor.controller import Controller
+            params = scene.controller.param_dict
+            for k in ("forward", "up"):  # one nose for the rotor, the airframe and the controller
+                if k not in params:
+                    src = scene.rotor.param_dict.get(k) or (getattr(scene.airframe, k) if scene.airframe else None)
+                    if src is not None:
+                        params[k] = tuple(src)
+            self.controller = Controller()
+            self.controller.initialise(params)
+        self.watches_contact = self.controller is not None or \
+            scene.rotor.param_dict.get("t_start") == "contact"
+        self.last = None
+
+    def environment(self, hub_height, controls=None):
+        import dataclasses
+        return dataclasses.replace(self.env0, hub_height=hub_height, controls=controls,
+                                   contact_time=self.contact_time)
+
+    def __call__(self, t, state, level):
+        from rotor import state_arrays
+        x, q, v, w = state_arrays(state)
+        rot = quat.to_matrix(q)
+        hub_z = x[2] + (rot @ self.hub)[2]
+        if self.contact_time is None and self.watches_contact:
+            if float((x[2] + (rot @ self.points)[2]).min()) <= level:
+                self.contact_time = float(t)
+        controls = None
+        if self.controller is not None:
+            if self.controller.integral is None:
+                self.controller.start(state, self.trim(state, hub_z - level) if self.controller.trim
+                                      else (0.0, 0.0, 0.0))
+            controls = self.controller.controls(t, state, contact=self.contact_time is not None)
+        env = self.environment(hub_z - level, controls)
+        force, moment = checked_step(self.model, self.name, t, state, env)
+        self.last = self._report(t, state, env, force, v, w, rot)
+        return force, moment
+
+    def _report(self, t, state, env, force, v, w, rot):
+        c = env.controls or {}
+        out = {"thrust": float(np.linalg.norm(force)), "torque": 0.0, "omega": 0.0, "power": 0.0}
+        if hasattr(self.model, "evaluate"):
+            e = self.model.evaluate(t, state, env)
+            out.update(thrust=e["thrust"], torque=e["torque"], omega=e["omega"], power=e["power"])
+        hub_v = v + np.cross(w, rot @ self.hub)
+        return dict(out, collective=c.get("collective", 0.0), cyclic_long=c.get("cyclic_long", 0.0),
+                    cyclic_lat=c.get("cyclic_lat", 0.0), hub_height=float(env.hub_height),
+                    airspeed=float(np.linalg.norm(hub_v)), in_contact=self.contact_time is not None)
+
+    def trim(self, state, hub_height):
+        """Controls (collective, cyclic_long, cyclic_lat increments [deg]) that zero the vertical
+        force (rotor + airframe + weight: a steady descent) and the pitching and rolling moments
+        about the CG at this state; horizontal balance is not asked (speed may drift)."""
+        from scipy.optimize import fsolve
+        from rotor import state_arrays
+        from rotor.controller import attitude
+        _, q, _, w = state_arrays(state)
+        ctl = self.controller
+        if hasattr(self.model, "save_state"):  # trimming steps the model: it must not remember
+            from rotor import RotorModelError
+            raise RotorModelError(f"controller: the trim at the start steps the rotor model, and "
+                                  f"{self.name!r} keeps state between steps; set controller.trim = "
+                                  f"false (the integrators then start at zero)")
+        rot = quat.to_matrix(q)
+        fwd, up = rot @ np.asarray(ctl.forward, float), rot @ np.asarray(ctl.up, float)
+        right = np.cross(fwd, up) / np.linalg.norm(np.cross(fwd, up))
+        fwd = fwd / np.linalg.norm(fwd)
+        af, am = airframe_loads(self.airframe, state)
+
+        def residual(u):
+            env = self.environment(hub_height, dict(zip(("collective", "cyclic_long", "cyclic_lat"), u)))
+            f, m = checked_step(self.model, self.name, 0.0, state, env)
+            f, m = f + af, m + am
+            return [(f[2] - self.weight) / self.weight, float(m @ right) / self.weight,
+                    float(m @ fwd) / self.weight]
+        u, info, ok, msg = fsolve(residual, [0.0, 0.0, 0.0], full_output=True, xtol=1e-12)
+        lim = ctl.limits
+        if ok != 1 or abs(u[0]) > lim["collective_range"] or max(abs(u[1]), abs(u[2])) > lim["cyclic_range"]:
+            from rotor import RotorModelError
+            raise RotorModelError(f"controller: no trim at the start ({msg.strip()}; controls "
+                                  f"{np.round(u, 3).tolist()} deg, limits {lim}); check the rotor's "
+                                  f"hub, its collective or fraction, or set controller.trim = false")
+        attitude(q, w, ctl.forward, ctl.up)  # (validates the axes once more)
+        return tuple(float(x) for x in u)
+
+    def save_state(self):
+        return {"flight": 1, "model": save_rotor(self.model), "contact_time": self.contact_time,
+                "controller": self.controller.save_state() if self.controller else None}
+
+    def restore_state(self, s):
+        if not isinstance(s, dict) or "flight" not in s:
+            raise ValueError("a checkpoint of another rotor set-up (no flight state in it)")
+        self.contact_time = s["contact_time"]
+        restore_rotor(self.model, s["model"], self.name)
+        if self.controller is not None and s["controller"] is not None:
+            self.controller.restore_state(s["controller"])
+
+
+def contact_points(shape) -> np.ndarray:
+    """(3, M) body-axis points whose lowest decides the fuselage's contact with the water: a
+    mesh's vertices, else its bounding box's corners (2D shapes on the y = 0 plane)."""
+    mesh = getattr(shape, "mesh", None)
+    if mesh is not None:
+        return np.asarray(mesh.vertices, float).T
+    c = shape.corners()
+    return c if c.shape[0] == 3 else np.stack([c[0], np.zeros(c.shape[1]), c[1]])
+
+
+def airframe_loads(airframe, state):
+    """(force, moment) [world] of the scene's [airframe] on a body state (zeros without one)."""
+    if airframe is None:
+        return np.zeros(3), np.zeros(3)
+    from rigid_body.aero import fuselage_loads
+    from rotor import state_arrays
+    x, q, v, w = state_arrays(state)
+    a = airframe
+    return fuselage_loads(x, q, v, w, a.drag_area, a.lift_slope_area, a.center, a.forward, a.up,
+                          a.wind, a.rho_air)
 
 
 def save_rotor(model):

@@ -63,7 +63,8 @@ def add_bodies(scene: Scene, p: Particles, link_factory=None):
             rotor = rotor_of(scene, body) if not links else None
             probe = rotor_probe(scene) if rotor is not None else None
             links.append(InProcessBody(geom, body, state, o.gravity, scene.dim, rotor, probe,
-                                       kinematics_of(cfg, scene.dim, state)))
+                                       kinematics_of(cfg, scene.dim, state),
+                                       airframe=scene.airframe if not links else None))
         test = cfg.shape.deep_inside_test(o.dp)
         if test is not None:  # the guard catches fluid tunnelling into the body every step
             links[-1].deep_inside = test

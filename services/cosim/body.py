@@ -10,7 +10,7 @@ from sph_engine.shapes import to_3d
 
 from ..assemble import checkpoint
 from ..assemble.bodies import accelerometer_points, kinematics_of, rigid_body_of
-from ..assemble.link import angular_velocity_world, body_loads, gravity_3d
+from ..assemble.link import angular_velocity_world, body_loads, gravity_3d, with_airframe
 from . import keys
 from .bulk import FrameQueue
 from .participant import serve
@@ -141,11 +141,13 @@ def _work(part) -> None:
             next_frame += scene.time.output_every
         loads = sph_in.take(k, first if k == k0 else deadline)
         f, m = schemas.as_array(loads.force), schemas.as_array(loads.moment)
-        rf = None
+        rf = rm = None
         if rotor_in is not None:
             rl = rotor_in.take(k, deadline)
-            rf = schemas.as_array(rl.force)
-            m = m + schemas.as_array(rl.moment)
+            rf, rm = schemas.as_array(rl.force), schemas.as_array(rl.moment)
+        rf, rm = with_airframe(scene.airframe, state, rf, rm)
+        if rm is not None:
+            m = m + rm
         if kin is not None:  # fixed or prescribed: the loads are logged, they do not move it
             state = kin.step(state, loads.sim_time, loads.dt)
         else:

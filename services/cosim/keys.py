@@ -21,6 +21,7 @@ TOPICS = {
     ("body", "state"): schemas.BodyState,
     ("sph", "loads"): schemas.Loads,
     ("rotor", "loads"): schemas.Loads,
+    ("rotor", "state"): schemas.RotorState,
     ("sph", "progress"): schemas.Progress,
     ("sph", "surface"): schemas.Surface,
     ("sph", "skin_pressure"): schemas.SkinPressure,

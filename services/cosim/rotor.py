@@ -16,6 +16,10 @@ def _work(part) -> None:
     body, _ = rigid_body_of(scene.bodies[0], scene.dim)
     wrench = rotor_of(scene, body)
     pub = part.publisher("loads")
+    flight = wrench.flight
+    # the rotor's own state (thrust, speed, controls) when the model or a controller has one
+    state_pub = part.publisher("state") if (hasattr(wrench.flight.model, "evaluate")
+                                            or flight.controller is not None) else None
     states = part.inbox("body", "state")
     surfaces = part.inbox("sph", "surface")
     first, deadline = part.begin()
@@ -35,4 +39,6 @@ def _work(part) -> None:
         f, m = wrench(s.sim_time, s, level)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),
                                              moment=schemas.vec3(m), source="rotor")))
+        if state_pub is not None:
+            state_pub.put(schemas.encode(schemas.RotorState(step=k, sim_time=s.sim_time, **flight.last)))
         k += 1

@@ -221,6 +221,30 @@ class RotorConfig:
 
 
 @dataclass(frozen=True)
+class ControllerConfig:
+    """A flight controller on the rotor (rotor/controller.py): its parameters, validated there."""
+    params: tuple = ()          # ((name, value), ...)
+
+    @property
+    def param_dict(self) -> dict:
+        return dict(self.params)
+
+
+@dataclass(frozen=True)
+class AirframeConfig:
+    """Fuselage aerodynamics (rigid_body/aero.py), body axes: (C_D S) per axis [m^2], C_L,alpha S
+    [m^2/rad], the aerodynamic centre from the CG [m], the nose and up axes, the wind [m/s,
+    world] and the air density [kg/m^3]."""
+    drag_area: tuple = (0.0, 0.0, 0.0)
+    lift_slope_area: float = 0.0
+    center: tuple = (0.0, 0.0, 0.0)
+    forward: tuple = (1.0, 0.0, 0.0)
+    up: tuple = (0.0, 0.0, 1.0)
+    wind: tuple = (0.0, 0.0, 0.0)
+    rho_air: float = 1.225
+
+
+@dataclass(frozen=True)
 class Scene:
     name: str
     description: str
@@ -236,6 +260,8 @@ class Scene:
     probes: Probes = Probes()
     checkpoint: CheckpointConfig = CheckpointConfig()
     waves: Optional[WavesConfig] = None
+    controller: Optional[ControllerConfig] = None
+    airframe: Optional[AirframeConfig] = None
 
     @property
     def dim(self) -> int:

@@ -38,7 +38,7 @@ _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_mi
              "end", "output_every", "nu"}
 _NON_NEGATIVE = {"delta", "alpha", "xsph"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
-             "domain_top", "body", "rotor", "probes", "checkpoint", "waves"}
+             "domain_top", "body", "rotor", "probes", "checkpoint", "waves", "controller", "airframe"}
 
 
 def _err(src, path, msg):
@@ -186,6 +186,12 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
         scene = dataclasses.replace(scene, waves=parse_waves(
             src, data["waves"], tank_size=size, fluid=scene.fluid, dp=opts.dp,
             wall_layers=scene.wall_layers, t_end=time_cfg.end, gravity=gravity, base=_base_dir(src)))
+    if "airframe" in data or "controller" in data:
+        from .parse_flight import parse_airframe, parse_controller
+        if "airframe" in data:
+            scene = dataclasses.replace(scene, airframe=parse_airframe(src, data["airframe"], scene))
+        if "controller" in data:
+            scene = dataclasses.replace(scene, controller=parse_controller(src, data["controller"], scene))
     check_memory(scene)
     return scene
 

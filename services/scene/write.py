@@ -29,6 +29,10 @@ def scene_to_dict(scene: Scene) -> dict:
         out["body"] = [body_dict(b) for b in scene.bodies]
     if scene.waves is not None:
         out["waves"] = waves_dict(scene.waves)
+    if scene.controller is not None:
+        out["controller"] = {k: _plain(v) for k, v in scene.controller.params}
+    if scene.airframe is not None:
+        out["airframe"] = {k: _plain(v) for k, v in dataclasses.asdict(scene.airframe).items()}
     if scene.checkpoint != type(scene.checkpoint)():
         out["checkpoint"] = dataclasses.asdict(scene.checkpoint)
     if scene.probes:
