@@ -115,7 +115,58 @@ def plot(path, out_dir) -> list:
     history("forces.png", "vertical force [kN] (2D: per m depth)",
             [(h[f"{n}_t"], h[f"{n}_force"][:, 2] / 1e3, label)
              for n, label in (("sph", "fluid"), ("rotor", "rotor")) if f"{n}_t" in h])
+    rotor = by_topic(recs, "/rotor/state")
+    if rotor:
+        files.append(plot_flight(rotor, h, out / "flight.png"))
     return files
+
+
+def plot_flight(rotor, h, path):
+    """The flight beside the water: airspeed (hub), attitude, rotor thrust and speed, the
+    controller's collective and cyclic, and the fluid's vertical load; a line at contact."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    m = [r.msg for r in rotor]
+    tr = np.array([x.sim_time for x in m])
+    col = {k: np.array([getattr(x, k) for x in m]) for k in
+           ("thrust", "omega", "collective", "cyclic_long", "cyclic_lat", "airspeed", "hub_height")}
+    contact = next((x.sim_time for x in m if x.in_contact), None)
+    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    ax = axes[0]
+    ax.plot(tr, col["airspeed"], label="airspeed at the hub")
+    ax.plot(h["t"], np.linalg.norm(h["v"][:, :2], axis=1), "--", label="CG ground speed")
+    ax.plot(h["t"], -h["v"][:, 2], ":", label="descent rate")
+    ax.set_ylabel("[m/s]")
+    ax = axes[1]
+    ax.plot(h["t"], h["pitch"], label="pitch (about body y)")
+    ax.plot(h["t"], h["roll"], label="roll")
+    ax.set_ylabel("attitude [deg]")
+    ax = axes[2]
+    ax.plot(tr, col["thrust"], label="thrust [N]")
+    ax2 = ax.twinx()
+    ax2.plot(tr, col["omega"], "k:", lw=1, label="rotor speed [rad/s]")
+    ax2.set_ylabel("Omega [rad/s]")
+    ax.set_ylabel("thrust [N]")
+    ax = axes[3]
+    for k in ("collective", "cyclic_long", "cyclic_lat"):
+        ax.plot(tr, col[k], label=k)
+    ax.set_ylabel("controls [deg]")
+    ax = axes[4]
+    if "sph_t" in h:
+        ax.plot(h["sph_t"], h["sph_force"][:, 2], label="fluid, vertical")
+    ax.set_ylabel("water load [N]")
+    ax.set_xlabel("time [s]")
+    for ax in axes:
+        if contact is not None:
+            ax.axvline(contact, color="r", lw=0.8, alpha=0.6)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axes[0].set_title("flight and water entry" + (f" (contact at t = {contact:.3f} s)" if contact is not None else ""))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _scene_or_none(path):

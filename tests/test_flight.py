@@ -1,0 +1,161 @@
+"""Flight dynamics in the loop: fuselage aerodynamics, the flight controller (signs, hold, trim,
+freeze at contact), the contact-triggered spool-down, the scene's errors, and the stack equal to
+in-process with all of it on."""
+import math
+
+import numpy as np
+import pytest
+
+from rigid_body import quaternion as quat
+from rigid_body.aero import fuselage_loads
+from rotor.controller import attitude
+from services.scene import SceneError, load_scene, parse_scene
+from services.validation.flight import BOUNDS, fly, hold_errors
+
+RHO = 1.225
+
+
+def q_pitch(deg):
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return quat.from_matrix(np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]))
+
+
+def test_fuselage_drag_is_quadratic_against_the_airspeed_and_acts_at_its_centre():
+    q = np.array([1.0, 0, 0, 0])
+    f, m = fuselage_loads([0, 0, 0], q, [3.0, 0, 0], [0, 0, 0], drag_area=[0.2, 0.5, 0.7])
+    assert np.allclose(f, [-0.5 * RHO * 9.0 * 0.2, 0, 0], rtol=1e-12) and not np.any(m)
+    f, _ = fuselage_loads([0, 0, 0], q, [3.0, 0, -4.0], [0, 0, 0], drag_area=[0.2, 0.5, 0.7])
+    assert np.allclose(f, 0.5 * RHO * 5.0 * np.array([-0.2 * 3, 0, 0.7 * 4]), rtol=1e-12)
+    # a tail wind of the body's speed: no air speed, no load
+    f, _ = fuselage_loads([0, 0, 0], q, [3.0, 0, 0], [0, 0, 0], drag_area=[0.2, 0.5, 0.7], wind=[3.0, 0, 0])
+    assert not np.any(f)
+    # at a centre 0.4 m behind and 0.1 m above the CG, the drag makes r x F
+    f, m = fuselage_loads([0, 0, 0], q, [3.0, 0, 0], [0, 0, 0], drag_area=[0.2, 0, 0], center=[-0.4, 0, 0.1])
+    assert np.allclose(m, np.cross([-0.4, 0, 0.1], f), rtol=1e-12) and m[1] < 0
+
+
+def test_fuselage_lift_is_normal_to_the_path_and_up_at_positive_incidence():
+    # flying +x and descending: the path is below the nose, alpha = atan(1/4) > 0
+    f, _ = fuselage_loads([0, 0, 0], [1.0, 0, 0, 0], [4.0, 0, -1.0], [0, 0, 0], drag_area=[0, 0, 0],
+                          lift_slope_area=0.3)
+    alpha = math.atan2(1.0, 4.0)
+    assert np.linalg.norm(f) == pytest.approx(0.5 * RHO * 17.0 * 0.3 * alpha, rel=1e-12)
+    assert f[2] > 0 and abs(f @ [4.0, 0, -1.0]) < 1e-12
+    # the same with the nose along -x (forward = -x): the same lift
+    g, _ = fuselage_loads([0, 0, 0], [1.0, 0, 0, 0], [-4.0, 0, -1.0], [0, 0, 0], drag_area=[0, 0, 0],
+                          lift_slope_area=0.3, forward=[-1, 0, 0])
+    assert np.allclose(g, [-f[0], 0, f[2]], rtol=1e-12)
+
+
+def test_attitude_signs_nose_up_and_right_wing_down():
+    pitch, roll, _, _ = attitude(q_pitch(-5.0), [0, 0, 0])  # about +y by -5: the +x nose rises
+    assert math.degrees(pitch) == pytest.approx(5.0, rel=1e-12) and abs(roll) < 1e-12
+    pitch, _, _, _ = attitude(q_pitch(5.0), [0, 0, 0], forward=(-1, 0, 0))
+    assert math.degrees(pitch) == pytest.approx(5.0, rel=1e-12)
+    c, s = math.cos(0.1), math.sin(0.1)  # about +x by 0.1: the right (-y) wing goes down
+    _, roll, q_rate, p_rate = attitude(quat.from_matrix(np.array([[1, 0, 0], [0, c, -s], [0, s, c]])),
+                                       [0.3, 0, 0])
+    assert roll == pytest.approx(0.1, rel=1e-12) and p_rate == pytest.approx(0.3) and abs(q_rate) < 1e-12
+
+
+def test_the_approach_is_trimmed_and_held_in_the_air():
+    scene = load_scene("heli-ditch-forward")
+    ts, states, reports = fly(scene, 1.5)
+    e = hold_errors(scene, ts, states)
+    assert all(e[k] <= b for k, b in BOUNDS.items()), e
+    # trimmed: the first step's vertical acceleration is already ~0
+    assert abs(states[1].v[2] - states[0].v[2]) < 1e-4
+    assert reports[0]["collective"] != 0.0 and not reports[-1]["in_contact"]
+
+
+def test_the_controller_flies_to_a_new_pitch_the_right_way():
+    scene = load_scene("heli-ditch-forward", {"controller.pitch": 8.0})
+    ts, states, _ = fly(scene, 2.0)
+    e = hold_errors(scene, ts, states, window=0.3)
+    assert e["targets"][0] == pytest.approx(8.0) and e["pitch_deg"] < 0.5, e
+
+
+def test_contact_freezes_the_controls_and_starts_the_spool_down():
+    from services.assemble.rotor import contact_points
+    scene = load_scene("heli-ditch-forward")
+    # the water at 0.8 m; contact: the first state whose lowest mesh vertex is at that level
+    # (near t = (1.16 - 0.15 - 0.8) / 0.474 = 0.44 s; the ground effect slows the descent)
+    pts = contact_points(scene.bodies[0].shape)
+    ts, states, reports = fly(scene, 0.6, level=0.8)
+    k = next(i for i, r in enumerate(reports) if r["in_contact"])
+    lowest = [float((s.x[2] + (quat.to_matrix(s.q) @ pts)[2]).min()) for s in states]
+    assert lowest[k] <= 0.8 < lowest[k - 1] and 0.4 < ts[k] < 0.5
+    after = [(r["collective"], r["cyclic_long"], r["cyclic_lat"]) for r in reports[k:]]
+    assert len(set(after)) == 1  # frozen
+    assert reports[k - 1]["omega"] == 85.4
+    tau = 0.3
+    for r, t in zip(reports[k:], ts[k:]):
+        assert r["omega"] == pytest.approx(85.4 / (1 + (t - ts[k]) / tau), rel=1e-12)
+    assert reports[-1]["thrust"] < 0.6 * reports[k]["thrust"]
+
+
+def scene_with(**tables):
+    base = {"tank": {"size": [2.0, 1.0, 1.0]}, "fluid": [{"min": [0, 0, 0], "max": [2, 1, 0.4]}],
+            "sph": {"dp": 0.1}, "body": [{"size": [0.4, 0.2, 0.2], "center": [1, 0.5, 0.8], "density": 500}]}
+    return base | tables
+
+
+@pytest.mark.parametrize("tables, match", [
+    ({"controller": {}}, "controller: a flight controller flies the rotor"),
+    ({"rotor": {}, "controller": {}}, "rotor model 'constant-fraction' takes no controls"),
+    ({"rotor": {"model": "shaft-rotor", "radius": 0.5, "omega": 80}, "controller": {"kp_pitch": -1}},
+     "gain kp_pitch must be >= 0"),
+    ({"rotor": {"model": "shaft-rotor", "radius": 0.5, "omega": 80}, "controller": {"gain": 1}},
+     "unknown parameter"),
+    ({"rotor": {"model": "shaft-rotor", "radius": 0.5, "omega": 80}, "controller": {"trim": "yes"}},
+     "trim must be true or false"),
+    ({"airframe": {}}, "airframe.drag_area: missing"),
+    ({"airframe": {"drag_area": [0.1, -0.1, 0]}}, "airframe.drag_area: must not be negative"),
+    ({"airframe": {"drag_area": [0.1, 0, 0], "forward": [1, 0, 1]}}, "must be perpendicular"),
+    ({"airframe": {"drag_area": [0.1, 0, 0], "rho_air": 0}}, "airframe.rho_air: must be positive"),
+    ({"airframe": {"drag_area": [0.1, 0, 0], "flaps": 1}}, "unknown key"),
+])
+def test_bad_flight_tables_are_named(tables, match):
+    with pytest.raises(SceneError, match=match):
+        parse_scene(scene_with(**tables), "t")
+
+
+def test_airframe_needs_a_3d_body():
+    with pytest.raises(SceneError, match="need a 3D scene"):
+        parse_scene({"tank": {"size": [2.0, 1.0]}, "fluid": [{"min": [0, 0], "max": [2, 0.4]}],
+                     "sph": {"dp": 0.1}, "body": [{"size": [0.4, 0.2], "center": [1, 0.8], "density": 500}],
+                     "airframe": {"drag_area": [0.1, 0, 0]}}, "t")
+
+
+def test_flight_scene_round_trips_through_its_written_toml():
+    from services.scene.write import scene_to_dict
+    scene = load_scene("heli-ditch-forward")
+    again = parse_scene(scene_to_dict(scene), scene.source)
+    assert again.controller == scene.controller and again.airframe == scene.airframe
+    assert again.rotor == scene.rotor
+
+
+def test_stack_equals_in_process_with_rotor_controller_and_airframe(tmp_path):
+    from services.assemble.run import build_run
+    from services.cosim.launcher import launch
+    from sph_engine.solver import advance
+    over = {"sph.dp": 0.1, "time.end": 0.05}
+    run = build_run(load_scene("heli-ditch-forward", over))
+    advance(run, 0.05)
+    ref = run.bodies[0].state
+    res = launch("heli-ditch-forward", over, out_dir=str(tmp_path), quiet=True)
+    assert res.ok, res.message
+    assert res.components == ["recorder", "sph", "body", "rotor"]
+    s = res.final_state
+    assert s.step == run.step
+    assert np.allclose([s.position.x, s.position.y, s.position.z], ref.x, rtol=1e-9, atol=0)
+    assert np.allclose([s.velocity.x, s.velocity.y, s.velocity.z], ref.v, rtol=1e-9, atol=1e-12)
+    # the rotor's state is logged every step, and `ditch plot` draws the flight from it
+    from services.logs.plot import plot
+    from services.logs.read import by_topic, records
+    recs, _ = records(res.log)
+    rs = by_topic(recs, "/rotor/state")
+    assert [r.msg.step for r in rs] == list(range(run.step))
+    assert all(r.msg.thrust > 0 and r.msg.omega == 85.4 for r in rs)
+    files = plot(res.log, tmp_path / "plots")
+    assert any(f.name == "flight.png" for f in files)
