@@ -159,3 +159,27 @@ def test_stack_equals_in_process_with_rotor_controller_and_airframe(tmp_path):
     assert all(r.msg.thrust > 0 and r.msg.omega == 85.4 for r in rs)
     files = plot(res.log, tmp_path / "plots")
     assert any(f.name == "flight.png" for f in files)
+
+
+def test_flight_state_saves_and_restores_for_resume():
+    """The rotor service's checkpoint of a controlled rotor (model + controller + contact) gives
+    the same loads after a restore, through the contact."""
+    import json
+    from services.assemble.bodies import rigid_body_of
+    from services.assemble.checkpoint import _encode
+    from services.assemble.rotor import rotor_of
+    scene = load_scene("heli-ditch-forward")
+    body, state = rigid_body_of(scene.bodies[0], 3)
+    a = rotor_of(scene, body)
+    states = []
+    for k in range(60):  # a prescribed fall of 1 m/s: the lowest point meets 0.65 m near k = 36
+        states.append(state._replace(x=state.x - np.array([0.0, 0.0, 0.01 * k])))
+    for k in range(30):
+        a(0.01 * k, states[k], 0.65)
+    saved = json.loads(json.dumps(a.model.save_state(), default=_encode))
+    rest = [a(0.01 * k, states[k], 0.65) for k in range(30, 60)]
+    b = rotor_of(scene, body)
+    b.model.restore_state(saved)
+    again = [b(0.01 * k, states[k], 0.65) for k in range(30, 60)]
+    assert all(np.array_equal(f1, f2) and np.array_equal(m1, m2) for (f1, m1), (f2, m2) in zip(rest, again))
+    assert a.flight.contact_time > 0.3 and b.flight.contact_time == a.flight.contact_time  # after the save
