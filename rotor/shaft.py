@@ -212,4 +212,5 @@ class ShaftRotor:
 
     def step(self, t, dt, state, env):
         out = self.evaluate(t, state, env)
+        self.last_evaluation = out  # for the rotor service's log (no second evaluation)
         return out["force"], out["moment"]

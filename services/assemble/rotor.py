@@ -83,8 +83,8 @@ class Flight:
     def _report(self, t, state, env, force, v, w, rot):
         c = env.controls or {}
         out = {"thrust": float(np.linalg.norm(force)), "torque": 0.0, "omega": 0.0, "power": 0.0}
-        if hasattr(self.model, "evaluate"):
-            e = self.model.evaluate(t, state, env)
+        e = getattr(self.model, "last_evaluation", None)  # what the step just computed
+        if e is not None:
             out.update(thrust=e["thrust"], torque=e["torque"], omega=e["omega"], power=e["power"])
         hub_v = v + np.cross(w, rot @ self.hub)
         return dict(out, collective=c.get("collective", 0.0), cyclic_long=c.get("cyclic_long", 0.0),

@@ -18,7 +18,7 @@ def _work(part) -> None:
     pub = part.publisher("loads")
     flight = wrench.flight
     # the rotor's own state (thrust, speed, controls) when the model or a controller has one
-    state_pub = part.publisher("state") if (hasattr(wrench.flight.model, "evaluate")
+    state_pub = part.publisher("state") if (hasattr(flight.model, "evaluate")
                                             or flight.controller is not None) else None
     states = part.inbox("body", "state")
     surfaces = part.inbox("sph", "surface")
