@@ -2,10 +2,13 @@
 
     F_drag,i = 1/2 rho |V| (C_D S)_i V_i          (body axes i = x, y, z; V = air velocity
                                                     relative to the aerodynamic centre)
-    L = 1/2 rho V_fu^2 (C_L,alpha S) alpha         (in the plane of the nose and up axes,
+    L = 1/2 rho V_fu^2 (C_L,alpha S) sin(alpha) cos(alpha)
+                                                   (in the plane of the nose and up axes,
                                                     normal to the flight path in that plane)
 
-alpha is the angle of the flight path below the nose (positive nose-up relative to the path).
+alpha is the angle of the flight path below the nose (positive nose-up relative to the path);
+sin(alpha) cos(alpha) is C_L,alpha alpha at small incidence and a body's cross-flow lift beyond
+it: none edge-on (alpha = 90 deg, a vertical descent) and the right sign flying tail first.
 The loads act at the aerodynamic centre, so they make a moment about the CG. Plain functions of
 arrays: the body service calls them each step with the body's own state (no exchange).
 """
@@ -34,6 +37,7 @@ def fuselage_loads(x, q, v, omega_world, drag_area, lift_slope_area=0.0, center=
         if plane > 1e-12:
             alpha = math.atan2(-vu, vf)
             lift_dir = (vf * u - vu * f) / plane
-            force_b = force_b + 0.5 * rho * plane ** 2 * lift_slope_area * alpha * lift_dir
+            force_b = force_b + (0.5 * rho * plane ** 2 * lift_slope_area * math.sin(alpha)
+                                 * math.cos(alpha) * lift_dir)
     force = rot @ force_b
     return force, np.cross(r, force)

@@ -61,12 +61,10 @@ class Controller:
         for k, v in self.limits.items():
             if not v > 0:
                 raise ValueError(f"{n}: {k} must be positive, got {v}")
-        self.forward = tuple(params.get("forward", (1.0, 0.0, 0.0)))
-        self.up = tuple(params.get("up", (0.0, 0.0, 1.0)))
-        for k, v in (("forward", self.forward), ("up", self.up)):
-            if len(v) != 3 or not all(isinstance(c, (int, float)) and math.isfinite(c) for c in v) \
-                    or not any(v):
-                raise ValueError(f"{n}: {k} must be a non-zero 3-vector, got {list(v)!r}")
+        self.forward = _axis(n, params, "forward", (1.0, 0.0, 0.0))
+        self.up = _axis(n, params, "up", (0.0, 0.0, 1.0))
+        if abs(float(np.dot(self.forward, self.up))) > 1e-6:
+            raise ValueError(f"{n}: forward {list(self.forward)} and up {list(self.up)} must be perpendicular")
         self.trim = params.get("trim", True)
         if not isinstance(self.trim, bool):
             raise ValueError(f"{n}: trim must be true or false, got {self.trim!r}")
@@ -102,22 +100,29 @@ class Controller:
              -self.target[2] - float(v[2]))
         dt = 0.0 if self.last_t is None else max(t - self.last_t, 0.0)
         self.last_t = t
-        for i in range(3):
-            self.integral[i] += e[i] * dt
         g, lim = self.gains, self.limits
-        long_ = -(g["kp_pitch"] * e[0] + g["ki_pitch"] * self.integral[0]) + g["kd_pitch"] * q_rate / DEG
-        lat = g["kp_roll"] * e[1] + g["ki_roll"] * self.integral[1] - g["kd_roll"] * p_rate / DEG
-        col = g["kp_descent"] * e[2] + g["ki_descent"] * self.integral[2]
-        long_, lat, col = long_ + self.bias[0], lat + self.bias[1], col + self.bias[2]
-        out = {"collective": _clip(col, lim["collective_range"]),
-               "cyclic_long": _clip(long_, lim["cyclic_range"]),
-               "cyclic_lat": _clip(lat, lim["cyclic_range"])}
+        kp = (g["kp_pitch"], g["kp_roll"], g["kp_descent"])
+        ki = (g["ki_pitch"], g["ki_roll"], g["ki_descent"])
+        sign = (-1.0, 1.0, 1.0)   # how each error moves its control (module docstring)
+        damp = (g["kd_pitch"] * q_rate / DEG, -g["kd_roll"] * p_rate / DEG, 0.0)
+        limit = (lim["cyclic_range"], lim["cyclic_range"], lim["collective_range"])
+        u = []
+        for i in range(3):
+            trial = self.integral[i] + e[i] * dt
+            raw = sign[i] * (kp[i] * e[i] + ki[i] * trial) + damp[i] + self.bias[i]
+            # anti-windup: no integration while the control is held at its limit by this error
+            if abs(raw) <= limit[i] or raw * sign[i] * e[i] < 0:
+                self.integral[i] = trial
+            u.append(_clip(sign[i] * (kp[i] * e[i] + ki[i] * self.integral[i]) + damp[i] + self.bias[i],
+                           limit[i]))
+        out = {"collective": u[2], "cyclic_long": u[0], "cyclic_lat": u[1]}
         if contact:
             self.frozen = out
         return out
 
     def save_state(self):
-        return {"integral": self.integral, "last_t": self.last_t, "frozen": self.frozen,
+        return {"integral": list(self.integral) if self.integral is not None else None,
+                "last_t": self.last_t, "frozen": dict(self.frozen) if self.frozen else None,
                 "target": getattr(self, "target", None), "bias": getattr(self, "bias", None)}
 
     def restore_state(self, s):
@@ -128,3 +133,14 @@ class Controller:
 
 def _clip(x, limit):
     return max(-limit, min(limit, x))
+
+
+def _axis(model, params, name, default):
+    """A unit 3-vector parameter (normalised), or a ValueError naming it."""
+    v = params.get(name, default)
+    ok = isinstance(v, (list, tuple)) and len(v) == 3 and all(
+        isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v)
+    if not ok or not any(v):
+        raise ValueError(f"{model}: {name} must be a non-zero 3-vector, got {v!r}")
+    a = np.asarray(v, float)
+    return tuple(float(c) for c in a / np.linalg.norm(a))

@@ -14,7 +14,8 @@ missing variable, one of the wrong causality or type is named). The master algor
 usual zero-order hold: at coupling time t_k the FMU steps from t_{k-1} to t_k with the inputs
 of state k-1, then takes state k's inputs, and its outputs (with any direct feedthrough of
 those inputs) give the wrench of step k. Checkpoints save the FMU's own serialised state
-(canGetAndSetFMUstate and canSerializeFMUstate); an FMU without it runs without checkpoints.
+(canGetAndSetFMUstate and canSerializeFMUstate); an FMU without it needs checkpoints off ([checkpoint] every_minutes = 0
+and every_steps = 0): the run says so at its start.
 """
 import math
 import shutil
@@ -113,6 +114,7 @@ class FmuRotor:
                 raise FmuError(f"{self._who()}: start.{name} must be a finite number, got {value!r}")
             self.start.append((var, float(value)))
         self.accepts_controls = any(ours in CONTROLS for ours, _ in self.inputs)
+        self.needs_contact = any(ours == "in_contact" for ours, _ in self.inputs)
         rotation = params.get("rotation", "ccw")
         if rotation not in ("ccw", "cw"):
             raise FmuError(f"{self._who()}: rotation must be \"ccw\" or \"cw\", got {rotation!r}")

@@ -33,7 +33,7 @@ def ground_factor(z_over_r, mu_over_lambda_i, z_min_over_r):
     """k_G = 1 - (R / 4z)^2 / (1 + (V / v_i)^2): the induced velocity in ground effect over its
     value out of it, from the image source of Cheeseman & Bennett (1955), with their
     forward-speed correction (V / v_i = mu / lambda_i). z/R is clipped at z_min_over_r (the
-    image model is singular at z/R = 1/4); no effect above the water by 5 R or more."""
+    image model is singular at z/R = 1/4); the effect fades as (R / 4z)^2: 0.06 % at z = 5 R."""
     zr = max(z_over_r, z_min_over_r)
     return 1.0 - (1.0 / (4.0 * zr)) ** 2 / (1.0 + mu_over_lambda_i ** 2)
 

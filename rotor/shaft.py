@@ -52,7 +52,8 @@ class ShaftRotor:
       solidity, lift_slope [1/rad], cd0, twist [deg] (root to tip): blades (0.08, 5.73, 0.008, -8)
       rotation: "ccw" (seen from above; default) or "cw"
       anti_torque: "ideal" (default: the yaw reaction is cancelled), "tail-rotor" (a force at
-        tail_rotor [m] that cancels it about the shaft) or "none" (the reaction acts)
+        tail_rotor [m] that cancels it about the shaft) or "none" (the reaction acts); during a
+        spool-down the engine is off and no torque reaches the fuselage
       z_min_over_R: ground-effect clip (default 0.5); rho_air from the Environment
       tau, torque ("quadratic" | "constant"), t_start: spool-down of Omega as spool-down's;
         t_start = "contact": from when the fuselage first touches the water
@@ -131,6 +132,13 @@ class ShaftRotor:
             return self.omega0
         return self.omega0 * math.sqrt(spool_factor(t - start, self.tau, self.torque))
 
+    def spooling(self, t, contact_time=None) -> bool:
+        """True once the spool-down has started (the engine no longer drives the rotor)."""
+        if self.tau is None:
+            return False
+        start = contact_time if self.t_start == "contact" else self.t_start
+        return start is not None and t >= start
+
     def theta0(self, env) -> float:
         """The collective [rad]: given, or trimmed to fraction x weight in hover (OGE, Omega0)."""
         if self.collective is not None:
@@ -195,9 +203,13 @@ class ShaftRotor:
         torque = env.rho_air * area * tip ** 2 * self.radius * cq
         force = thrust * disk
         moment = np.cross(hub, force)
-        if self.anti_torque != "ideal":   # the air's torque on the blades reaches the fuselage
+        # the shaft's torque reaches the fuselage while the engine drives the rotor; a rotor
+        # spooling down is slowed by the air alone (bearing friction neglected): no reaction,
+        # and the tail rotor has none to balance
+        driven = not self.spooling(t, env.contact_time)
+        if self.anti_torque != "ideal" and driven:   # the air's torque on the blades
             moment = moment - self.sense * torque * shaft
-        if self.anti_torque == "tail-rotor":  # cancels it about the shaft: (r x F) . s = sense Q
+        if self.anti_torque == "tail-rotor" and driven:  # cancels it: (r x F) . s = sense Q
             r = rot @ self.tail
             sxr = np.cross(shaft, r)
             if float(sxr @ sxr) < 1e-12:

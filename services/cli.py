@@ -222,6 +222,8 @@ def _cmd_replay(args) -> int:
                 raise SceneError("replay --rotor needs --out NEW.mcap")
             res = replay_rotor(args.log, args.rotor, parse_assignments(args.param, "--param"), args.out)
             print(f"replayed rotor {args.rotor} over {res['steps']} recorded body states -> {res['out']}")
+            if res.get("controller_dropped"):
+                print("the recorded [controller] was left out: this model takes no controls")
             if res["identical_to_recorded"] is not None:
                 print(f"recorded rotor loads: {res['recorded_rotor_loads']}; new loads identical: "
                       f"{res['identical_to_recorded']}")

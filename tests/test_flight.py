@@ -38,13 +38,22 @@ def test_fuselage_lift_is_normal_to_the_path_and_up_at_positive_incidence():
     # flying +x and descending: the path is below the nose, alpha = atan(1/4) > 0
     f, _ = fuselage_loads([0, 0, 0], [1.0, 0, 0, 0], [4.0, 0, -1.0], [0, 0, 0], drag_area=[0, 0, 0],
                           lift_slope_area=0.3)
-    alpha = math.atan2(1.0, 4.0)
-    assert np.linalg.norm(f) == pytest.approx(0.5 * RHO * 17.0 * 0.3 * alpha, rel=1e-12)
+    alpha = math.atan2(1.0, 4.0)  # C_L = C_L,alpha sin(alpha) cos(alpha)
+    assert np.linalg.norm(f) == pytest.approx(0.5 * RHO * 17.0 * 0.3 * math.sin(alpha) * math.cos(alpha), rel=1e-12)
     assert f[2] > 0 and abs(f @ [4.0, 0, -1.0]) < 1e-12
     # the same with the nose along -x (forward = -x): the same lift
     g, _ = fuselage_loads([0, 0, 0], [1.0, 0, 0, 0], [-4.0, 0, -1.0], [0, 0, 0], drag_area=[0, 0, 0],
                           lift_slope_area=0.3, forward=[-1, 0, 0])
     assert np.allclose(g, [-f[0], 0, f[2]], rtol=1e-12)
+    # edge-on (a vertical descent) and tail first: no lift along the nose, no flip of sign
+    f, _ = fuselage_loads([0, 0, 0], [1.0, 0, 0, 0], [0, 0, -2.0], [0, 0, 0], drag_area=[0, 0, 0],
+                          lift_slope_area=0.3)
+    assert np.linalg.norm(f) < 1e-12
+    up, _ = fuselage_loads([0, 0, 0], [1.0, 0, 0, 0], [-4.0, 0, 1e-9], [0, 0, 0], drag_area=[0, 0, 0],
+                           lift_slope_area=0.3)
+    down, _ = fuselage_loads([0, 0, 0], [1.0, 0, 0, 0], [-4.0, 0, -1e-9], [0, 0, 0], drag_area=[0, 0, 0],
+                             lift_slope_area=0.3)
+    assert np.linalg.norm(up) < 1e-6 and np.linalg.norm(down) < 1e-6
 
 
 def test_attitude_signs_nose_up_and_right_wing_down():
@@ -120,6 +129,22 @@ def test_bad_flight_tables_are_named(tables, match):
         parse_scene(scene_with(**tables), "t")
 
 
+def test_one_nose_for_rotor_airframe_and_controller():
+    rot = {"model": "shaft-rotor", "radius": 0.5, "omega": 80}
+    scene = parse_scene(scene_with(rotor=rot, airframe={"drag_area": [0.1, 0, 0], "forward": [-2, 0, 0]},
+                                   controller={"trim": False}), "t")
+    assert scene.rotor.param_dict["forward"] == (-1.0, 0.0, 0.0)
+    assert scene.controller.param_dict["forward"] == (-1.0, 0.0, 0.0)
+    assert scene.airframe.forward == (-1.0, 0.0, 0.0)
+    with pytest.raises(SceneError, match="controller.forward: .* differs from airframe.forward"):
+        parse_scene(scene_with(rotor=rot, airframe={"drag_area": [0.1, 0, 0], "forward": [-1, 0, 0]},
+                               controller={"forward": [1, 0, 0]}), "t")
+    with pytest.raises(SceneError, match="must be perpendicular"):
+        parse_scene(scene_with(rotor=rot, controller={"up": [1, 0, 0]}), "t")
+    with pytest.raises(SceneError, match="controller: forward must be a non-zero 3-vector"):
+        parse_scene(scene_with(rotor=rot, controller={"forward": 1}), "t")
+
+
 def test_airframe_needs_a_3d_body():
     with pytest.raises(SceneError, match="need a 3D scene"):
         parse_scene({"tank": {"size": [2.0, 1.0]}, "fluid": [{"min": [0, 0], "max": [2, 0.4]}],
@@ -136,27 +161,46 @@ def test_flight_scene_round_trips_through_its_written_toml():
 
 
 def test_stack_equals_in_process_with_rotor_controller_and_airframe(tmp_path):
+    """The fuselage starts touching the water (its lowest vertex at the level the SPH surface
+    gives under the hub: at dp = 0.1 the boundary's repulsion acts over 2h = 0.26 m, so a
+    fuselage above the water would be held off before its geometry touches): the controller
+    freezes and the spool-down runs in the rotor process as in-process; pose and rates agree.
+    (A contact in mid-flight: test_contact_freezes_the_controls_and_starts_the_spool_down.)"""
+    from pathlib import Path
     from services.assemble.run import build_run
     from services.cosim.launcher import launch
     from sph_engine.solver import advance
-    over = {"sph.dp": 0.1, "time.end": 0.05}
-    run = build_run(load_scene("heli-ditch-forward", over))
-    advance(run, 0.05)
+    root = Path(__file__).parents[1] / "services/scene"
+    text = (root / "scenes/heli-ditch-forward.toml").read_text()
+    text = text.replace("center = [4.4, 0.5, 1.16]", "center = [4.4, 0.5, 0.53]")
+    text = text.replace('"../meshes/generic_fuselage.stl"', f'"{root / "meshes/generic_fuselage.stl"}"')
+    scene = tmp_path / "low.toml"
+    scene.write_text(text)
+    over = {"sph.dp": 0.1, "time.end": 0.08}
+    run = build_run(load_scene(str(scene), over))
+    advance(run, 0.08)
     ref = run.bodies[0].state
-    res = launch("heli-ditch-forward", over, out_dir=str(tmp_path), quiet=True)
+    res = launch(str(scene), over, out_dir=str(tmp_path), quiet=True)
     assert res.ok, res.message
     assert res.components == ["recorder", "sph", "body", "rotor"]
     s = res.final_state
     assert s.step == run.step
+    q = [s.orientation.w, s.orientation.x, s.orientation.y, s.orientation.z]
+    w = quat.to_matrix(ref.q) @ ref.omega
     assert np.allclose([s.position.x, s.position.y, s.position.z], ref.x, rtol=1e-9, atol=0)
     assert np.allclose([s.velocity.x, s.velocity.y, s.velocity.z], ref.v, rtol=1e-9, atol=1e-12)
+    assert np.allclose(q, ref.q, rtol=0, atol=1e-12)
+    assert np.allclose([s.angular_velocity.x, s.angular_velocity.y, s.angular_velocity.z], w,
+                       rtol=1e-9, atol=1e-12)
     # the rotor's state is logged every step, and `ditch plot` draws the flight from it
     from services.logs.plot import plot
     from services.logs.read import by_topic, records
     recs, _ = records(res.log)
     rs = by_topic(recs, "/rotor/state")
     assert [r.msg.step for r in rs] == list(range(run.step))
-    assert all(r.msg.thrust > 0 and r.msg.omega == 85.4 for r in rs)
+    assert all(r.msg.in_contact for r in rs)
+    omega = [r.msg.omega for r in rs]
+    assert omega[0] == 85.4 and all(b < a for a, b in zip(omega, omega[1:]))  # spooling down
     files = plot(res.log, tmp_path / "plots")
     assert any(f.name == "flight.png" for f in files)
 

@@ -37,23 +37,20 @@ class Flight:
         self.weight = body.props.mass * g
         self.mass, self.g = body.props.mass, g
         self.hub = np.asarray(scene.rotor.hub, float)
-        self.env0 = Environment(hub_height=0.0, weight=self.weight, hub=tuple(self.hub))
+        air = scene.airframe  # the air the fuselage flies in is the rotor's too
+        self.wind = np.asarray(air.wind if air else (0.0, 0.0, 0.0), float)
+        self.env0 = Environment(hub_height=0.0, weight=self.weight, hub=tuple(self.hub),
+                                **({"wind": tuple(air.wind), "rho_air": air.rho_air} if air else {}))
         self.points = contact_points(scene.bodies[0].shape)
         self.airframe = scene.airframe
         self.contact_time = None
         self.controller = None
         if scene.controller is not None:
             from rotor.controller import Controller
-            params = scene.controller.param_dict
-            for k in ("forward", "up"):  # one nose for the rotor, the airframe and the controller
-                if k not in params:
-                    src = scene.rotor.param_dict.get(k) or (getattr(scene.airframe, k) if scene.airframe else None)
-                    if src is not None:
-                        params[k] = tuple(src)
-            self.controller = Controller()
-            self.controller.initialise(params)
-        self.watches_contact = self.controller is not None or \
-            scene.rotor.param_dict.get("t_start") == "contact"
+            self.controller = Controller()  # its axes are the rotor's and airframe's (parse_flight)
+            self.controller.initialise(scene.controller.param_dict)
+        self.watches_contact = (self.controller is not None or getattr(model, "needs_contact", False)
+                                or scene.rotor.param_dict.get("t_start") == "contact")
         self.last = None
 
     def environment(self, hub_height, controls=None):
@@ -72,7 +69,7 @@ class Flight:
         controls = None
         if self.controller is not None:
             if self.controller.integral is None:
-                self.controller.start(state, self.trim(state, hub_z - level) if self.controller.trim
+                self.controller.start(state, self.trim(t, state, hub_z - level) if self.controller.trim
                                       else (0.0, 0.0, 0.0))
             controls = self.controller.controls(t, state, contact=self.contact_time is not None)
         env = self.environment(hub_z - level, controls)
@@ -86,12 +83,12 @@ class Flight:
         e = getattr(self.model, "last_evaluation", None)  # what the step just computed
         if e is not None:
             out.update(thrust=e["thrust"], torque=e["torque"], omega=e["omega"], power=e["power"])
-        hub_v = v + np.cross(w, rot @ self.hub)
+        hub_v = v + np.cross(w, rot @ self.hub) - self.wind  # through the air
         return dict(out, collective=c.get("collective", 0.0), cyclic_long=c.get("cyclic_long", 0.0),
                     cyclic_lat=c.get("cyclic_lat", 0.0), hub_height=float(env.hub_height),
                     airspeed=float(np.linalg.norm(hub_v)), in_contact=self.contact_time is not None)
 
-    def trim(self, state, hub_height):
+    def trim(self, t, state, hub_height):
         """Controls (collective, cyclic_long, cyclic_lat increments [deg]) that zero the vertical
         force (rotor + airframe + weight: a steady descent) and the pitching and rolling moments
         about the CG at this state; horizontal balance is not asked (speed may drift)."""
@@ -113,7 +110,7 @@ class Flight:
 
         def residual(u):
             env = self.environment(hub_height, dict(zip(("collective", "cyclic_long", "cyclic_lat"), u)))
-            f, m = checked_step(self.model, self.name, 0.0, state, env)
+            f, m = checked_step(self.model, self.name, t, state, env)
             f, m = f + af, m + am
             return [(f[2] - self.weight) / self.weight, float(m @ right) / self.weight,
                     float(m @ fwd) / self.weight]

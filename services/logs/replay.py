@@ -82,6 +82,11 @@ def replay_rotor(path, model: str, params: dict, out, hub=None) -> dict:
     cfg = RotorConfig(model=model, params=tuple(sorted(params.items())),
                       hub=tuple(hub) if hub is not None else (old.hub if old else (0.0, 0.0, 0.0)))
     scene = dataclasses.replace(scene, rotor=cfg)
+    dropped = False
+    if scene.controller is not None:  # the recorded controller flies the new model if it can
+        from rotor import make_model
+        if not getattr(make_model(model, params), "accepts_controls", False):
+            scene, dropped = dataclasses.replace(scene, controller=None), True
     body, _ = rigid_body_of(scene.bodies[0], scene.dim)
     wrench = rotor_of(scene, body)
     recs, complete = records(path)
@@ -116,4 +121,5 @@ def replay_rotor(path, model: str, params: dict, out, hub=None) -> dict:
         same = all(triple(recorded[i].msg.force) == triple(new[i].force)
                    and triple(recorded[i].msg.moment) == triple(new[i].moment) for i in range(n))
     return {"out": str(out), "steps": len(new), "recorded_rotor_loads": len(recorded),
-            "identical_to_recorded": same, "complete_input": complete}
+            "identical_to_recorded": same, "complete_input": complete,
+            "controller_dropped": dropped}

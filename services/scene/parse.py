@@ -192,6 +192,9 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
             scene = dataclasses.replace(scene, airframe=parse_airframe(src, data["airframe"], scene))
         if "controller" in data:
             scene = dataclasses.replace(scene, controller=parse_controller(src, data["controller"], scene))
+    if scene.rotor is not None or scene.airframe is not None:
+        from .parse_flight import unify_axes
+        scene = unify_axes(src, data, scene)
     check_memory(scene)
     return scene
 

@@ -13,7 +13,7 @@ def _err(src, path, msg):
 
 
 def _vec3(src, path, value, nonneg=False, nonzero=False):
-    if not (isinstance(value, list) and len(value) == 3 and all(
+    if not (isinstance(value, (list, tuple)) and len(value) == 3 and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
         raise _err(src, path, f"expected 3 finite numbers, got {value!r}")
     if nonneg and any(v < 0 for v in value):
@@ -73,9 +73,55 @@ def parse_controller(src, table, scene) -> ControllerConfig:
     if not getattr(model, "accepts_controls", False):
         raise _err(src, "controller", f"rotor model {scene.rotor.model!r} takes no controls: use "
                    f"shaft-rotor, or an FMU with collective / cyclic_long / cyclic_lat inputs")
+    if table.get("trim", True) is True and hasattr(model, "save_state"):
+        raise _err(src, "controller.trim", f"the trim at the start steps the rotor model, and "
+                   f"{scene.rotor.model!r} keeps state between steps: set trim = false (the "
+                   f"integrators then start at zero)")
     try:
         Controller().initialise(dict(table))
-    except ValueError as e:
-        raise _err(src, "controller", str(e)) from None
+    except (ValueError, TypeError) as e:
+        raise _err(src, "controller", str(e).removeprefix("controller: ")) from None
     return ControllerConfig(params=tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
                                                 for k, v in table.items())))
+
+
+AXIS_TABLES = ("rotor", "airframe", "controller")
+
+
+def unify_axes(src, data, scene):
+    """One nose (forward) and one up axis, body axes, for the rotor, the airframe and the
+    controller: given in any of their tables (normalised), the same where given in several (an
+    error names both), the others take it. Returns the scene with every table holding them."""
+    import dataclasses
+    import numpy as np
+    axes = {}
+    for key in ("forward", "up"):
+        given = []
+        for table in AXIS_TABLES:
+            t = data.get(table)
+            if isinstance(t, dict) and key in t:
+                v = np.asarray(_vec3(src, f"{table}.{key}", t[key], nonzero=True))
+                given.append((table, v / np.linalg.norm(v)))
+        for (ta, a), (tb, b) in zip(given, given[1:]):
+            if float(np.abs(a - b).max()) > 1e-9:
+                raise _err(src, f"{tb}.{key}", f"{b.round(6).tolist()} differs from {ta}.{key} = "
+                           f"{a.round(6).tolist()}: the fuselage has one {key} axis (give it once)")
+        axes[key] = tuple(float(c) for c in given[0][1]) if given else None
+    if axes["forward"] is None and axes["up"] is None:
+        return scene
+    f = np.asarray(axes["forward"] or (1.0, 0.0, 0.0))
+    u = np.asarray(axes["up"] or (0.0, 0.0, 1.0))
+    if abs(float(f @ u)) > 1e-6:
+        raise _err(src, "forward", f"forward {f.round(6).tolist()} and up {u.round(6).tolist()} "
+                   f"must be perpendicular")
+    f, u = tuple(float(c) for c in f), tuple(float(c) for c in u)
+    out = {}
+    if scene.rotor is not None and scene.rotor.model == "shaft-rotor":
+        params = dict(scene.rotor.params) | {"forward": f, "up": u}
+        out["rotor"] = dataclasses.replace(scene.rotor, params=tuple(sorted(params.items())))
+    if scene.airframe is not None:
+        out["airframe"] = dataclasses.replace(scene.airframe, forward=f, up=u)
+    if scene.controller is not None:
+        params = dict(scene.controller.params) | {"forward": f, "up": u}
+        out["controller"] = dataclasses.replace(scene.controller, params=tuple(sorted(params.items())))
+    return dataclasses.replace(scene, **out)

@@ -44,12 +44,12 @@ def hold_errors(scene, ts, states, window=1.0):
     """Max |error| of pitch, roll [deg] and descent rate [m/s] against the controller's targets
     over the last `window` seconds, and their means."""
     from rotor.controller import Controller, attitude
-    ctl = Controller()
+    ctl = Controller()  # its axes are the scene's one nose and up (parse_flight.unify_axes)
     ctl.initialise(dict(scene.controller.param_dict))
-    axes = {k: tuple(scene.rotor.param_dict.get(k, v)) for k, v in (("forward", ctl.forward), ("up", ctl.up))}
-    ctl.forward, ctl.up = axes["forward"], axes["up"]
     ctl.start(states[0])
     sel = ts >= ts[-1] - window - 1e-12
+    if not sel.any():
+        raise ValueError("no body states in the window")
     rows = []
     for s in (st for st, keep in zip(states, sel) if keep):
         w = rigid_body.quaternion.to_matrix(s.q) @ s.omega
@@ -98,7 +98,7 @@ def approach_from_log(path, window=1.0) -> dict:
     from ..logs.read import by_topic, records, scene_of
     scene = scene_of(path)
     if scene.controller is None:
-        raise ValueError(f"{path}: the recorded scene has no [controller]")
+        raise ValueError(f"{path}: the recorded scene has no [controller]: no targets to hold")
     recs, _ = records(path)
     rotor = by_topic(recs, "/rotor/state")
     contact = next((r.msg.sim_time for r in rotor if r.msg.in_contact), None)
@@ -124,4 +124,10 @@ def _body_rate(m):
 if __name__ == "__main__":  # python -m services.validation.flight RUN.mcap
     import json
     import sys
-    print(json.dumps(approach_from_log(sys.argv[1]), indent=1))
+    from ..logs.read import LogError
+    if len(sys.argv) != 2:
+        sys.exit("usage: python -m services.validation.flight RUN.mcap")
+    try:
+        print(json.dumps(approach_from_log(sys.argv[1]), indent=1))
+    except (LogError, ValueError, OSError) as e:
+        sys.exit(f"error: {e}")

@@ -138,6 +138,11 @@ def rotor_inflow(dps, quiet=False, overrides=None, plot=None) -> dict:
                        ("theory", "theory", "11.5g"), ("error", "error", "9.2e")),
             "notes": ["x: hover 0; Glauert mu / lambda_h (value lambda_i / lambda_h); power: "
                       "airspeed [m/s] (value the rotor's power Q Omega [W])",
+                      "independent: v_i against sqrt(T / 2 rho A) and Glauert against the level-flight "
+                      "quartic's closed form; consistency: hover thrust = weight (the trim inverts the "
+                      "blade-element formula) and the trimmed power against P = T v_i + D V + P_0 written "
+                      "apart (the same momentum physics: it checks the trim, the tip-path plane, the "
+                      "inflow frame and the torque put together)",
                       "full scale: R 8.18 m, Omega 27 rad/s, sigma 0.082, C_d0 0.008, 7000 kg, "
                       "f 2 m^2; the 1:10 Froude model: R 0.818 m, Omega 85.4 rad/s, 7 kg, f 0.02 m^2",
                       f"{len(runs)} evaluations and trims in {wall:.2f} s"]}
