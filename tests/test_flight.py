@@ -161,24 +161,22 @@ def test_flight_scene_round_trips_through_its_written_toml():
 
 
 def test_stack_equals_in_process_with_rotor_controller_and_airframe(tmp_path):
-    """The fuselage starts touching the water (its lowest vertex at the level the SPH surface
-    gives under the hub: at dp = 0.1 the boundary's repulsion acts over 2h = 0.26 m, so a
-    fuselage above the water would be held off before its geometry touches): the controller
-    freezes and the spool-down runs in the rotor process as in-process; pose and rates agree.
-    (A contact in mid-flight: test_contact_freezes_the_controls_and_starts_the_spool_down.)"""
+    """The fuselage starts 0.2 m above the water and flies into it: the water's force (of the
+    step before) tells the contact in the rotor process as in-process, the controller freezes
+    and the spool-down starts; pose and rates agree."""
     from pathlib import Path
     from services.assemble.run import build_run
     from services.cosim.launcher import launch
     from sph_engine.solver import advance
     root = Path(__file__).parents[1] / "services/scene"
     text = (root / "scenes/heli-ditch-forward.toml").read_text()
-    text = text.replace("center = [4.4, 0.5, 1.16]", "center = [4.4, 0.5, 0.53]")
+    text = text.replace("center = [4.4, 0.5, 1.16]", "center = [4.4, 0.5, 0.75]")
     text = text.replace('"../meshes/generic_fuselage.stl"', f'"{root / "meshes/generic_fuselage.stl"}"')
     scene = tmp_path / "low.toml"
     scene.write_text(text)
-    over = {"sph.dp": 0.1, "time.end": 0.08}
+    over = {"sph.dp": 0.1, "time.end": 0.25}
     run = build_run(load_scene(str(scene), over))
-    advance(run, 0.08)
+    advance(run, 0.25)
     ref = run.bodies[0].state
     res = launch(str(scene), over, out_dir=str(tmp_path), quiet=True)
     assert res.ok, res.message
@@ -198,9 +196,13 @@ def test_stack_equals_in_process_with_rotor_controller_and_airframe(tmp_path):
     recs, _ = records(res.log)
     rs = by_topic(recs, "/rotor/state")
     assert [r.msg.step for r in rs] == list(range(run.step))
-    assert all(r.msg.in_contact for r in rs)
+    k = next(i for i, r in enumerate(rs) if r.msg.in_contact)  # the first step after the water's push
+    assert 0 < k < len(rs) - 10 and run.bodies[0].rotor.flight.contact_time == rs[k].msg.sim_time
+    sph = by_topic(recs, "/sph/loads")
+    w = 6.0 * 9.81
+    assert all(np.linalg.norm([m.msg.force.x, m.msg.force.y, m.msg.force.z]) <= 0.01 * w for m in sph[:k - 1])
     omega = [r.msg.omega for r in rs]
-    assert omega[0] == 85.4 and all(b < a for a, b in zip(omega, omega[1:]))  # spooling down
+    assert omega[k - 1] == 85.4 and all(b < a for a, b in zip(omega[k:], omega[k + 1:]))  # spooling down
     files = plot(res.log, tmp_path / "plots")
     assert any(f.name == "flight.png" for f in files)
 

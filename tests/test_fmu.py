@@ -17,6 +17,7 @@ from rotor import Environment, RotorModelError, make_model
 
 sys.path.insert(0, str(Path(__file__).parent))
 from fmu.build import VARIABLES, build_fmu  # noqa: E402
+from runlog import half_weight_fall_log  # noqa: E402
 
 MAP = {"inputs": {"weight": "weight", "hub_height": "hub_height"},
        "outputs": {"thrust": "thrust", "torque": "torque"}}
@@ -132,11 +133,7 @@ def test_fmu_rotor_live_over_the_stack_and_in_replay(fmu, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "recorder, sph, body, rotor" in r.stdout
     # half the weight from the start (the lag starts at its target): the fall is at g/2
-    line = next(l for l in r.stdout.splitlines() if l.startswith("body "))
-    t = float(line.split("t = ")[1].split(" s")[0])
-    z = float(line.split("x = [")[1].split("]")[0].split(",")[2])
-    assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-4)
-    log = next(l for l in r.stdout.splitlines() if l.startswith("log ")).split()[1]
+    log = half_weight_fall_log(r.stdout)
     r = ditch("replay", log, "--rotor", f"fmu:{os.path.relpath(fmu, tmp_path)}", "--out",
               str(tmp_path / "replayed.mcap"), cwd=tmp_path)
     assert r.returncode == 0 and "new loads identical: True" in r.stdout, r.stdout + r.stderr

@@ -11,6 +11,9 @@ import pytest
 from rotor import Environment, RotorModelError, ground_effect_factor, make_model, spool_factor
 from services.scene import SceneError, parse_scene
 
+sys.path.insert(0, os.path.dirname(__file__))
+from runlog import half_weight_fall_log  # noqa: E402
+
 W = 9.81 * 5000.0
 ENV = Environment(hub_height=10.0, weight=W)
 
@@ -133,13 +136,8 @@ def test_plugin_is_listed_and_used_by_run(plugin_env, tmp_path):
     r = ditch(plugin_env, "run", str(scene), "--dp", "0.1", "--end", "0.1", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "recorder, sph, body, rotor" in r.stdout
-    # half the weight carried: the free fall above the water is at g/2
-    line = next(l for l in r.stdout.splitlines() if l.startswith("body "))
-    t = float(line.split("t = ")[1].split(" s")[0])
-    z = float(line.split("x = [")[1].split("]")[0].split(",")[2])
-    assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-4)
+    log = half_weight_fall_log(r.stdout)  # half the weight carried: a fall at g/2
     # and the same plugin drives a replay of that log
-    log = next(l for l in r.stdout.splitlines() if l.startswith("log ")).split()[1]
     r = ditch(plugin_env, "replay", log, "--rotor", "half-lift", "--param", "gain=0.5", "--out",
               str(tmp_path / "replayed.mcap"))
     assert r.returncode == 0 and "new loads identical: True" in r.stdout, r.stdout + r.stderr

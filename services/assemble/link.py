@@ -98,6 +98,7 @@ class InProcessBody:
         self.rotor, self.rotor_probe = rotor, rotor_probe
         self.airframe = airframe  # the scene's [airframe] (fuselage aerodynamics) or None
         self.water_level = None
+        self.last_fluid = None    # the fluid force of the step before (the rotor's contact watch)
         self.history = []  # (t, x, v, acc, fluid force, fluid moment): what a user plots
         if rotor is not None and rotor_probe is not None:
             self.surface_probe = lambda: hub_probe(self.state, rotor_probe[0], self.dim,
@@ -111,7 +112,10 @@ class InProcessBody:
 
     def advance(self, wrench, dt: float, t: float):
         f, m = wrench_to_3d(wrench, self.dim)
-        rf, rm = self.rotor(t, self.state, self.water_level) if self.rotor is not None else (None, None)
+        # the rotor sees the water's force of the step before, as the rotor service does
+        rf, rm = self.rotor(t, self.state, self.water_level, self.last_fluid) if self.rotor is not None \
+            else (None, None)
+        self.last_fluid = f
         rf, rm = with_airframe(self.airframe, self.state, rf, rm)
         total = body_loads(self.body, f, self.g3, rf)
         moment = m if rm is None else m + rm

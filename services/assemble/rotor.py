@@ -6,8 +6,10 @@ from rigid_body import quaternion as quat
 
 
 def rotor_of(scene, body):
-    """The scene's rotor as a callable (t, state, water_level=None) -> (force, moment) [world],
-    or None. Without a measured level the hub height is taken above the still-water level.
+    """The scene's rotor as a callable (t, state, water_level=None, fluid_force=None) -> (force,
+    moment) [world], or None. Without a measured level the hub height is taken above the
+    still-water level; fluid_force is the water's force on the body of the step before (what
+    tells the contact; None: the geometry tells it).
     With a [controller], the controller flies the model; `wrench.model` is then the Flight that
     holds both (what checkpoints save), `wrench.last` the RotorState of the latest call."""
     if scene.rotor is None:
@@ -18,18 +20,23 @@ def rotor_of(scene, body):
     flight = Flight(scene, body, model, g)
     water = scene.sph.still_water_level
 
-    def wrench(t, state, water_level=None):
-        return flight(t, state, water if water_level is None else water_level)
+    def wrench(t, state, water_level=None, fluid_force=None):
+        return flight(t, state, water if water_level is None else water_level, fluid_force)
     wrench.model = flight if flight.controller is not None or flight.watches_contact else model
     wrench.flight = flight
     return wrench
 
 
+CONTACT_FORCE = 0.01  # the water touches the fuselage when its force passes 1 % of the weight
+
+
 class Flight:
     """The rotor model and what flies it: the flight controller (optional) and the watch for the
-    fuselage's first contact with the water (its lowest point at the level under the hub), which
-    freezes the controller and starts a `t_start = "contact"` spool-down. One object the rotor
-    service steps, saves and restores."""
+    fuselage's first contact with the water, which freezes the controller and starts a
+    `t_start = "contact"` spool-down. Contact: the water's force on the body (of the step
+    before; zero in the air) passes CONTACT_FORCE x its weight; without fluid forces (a flight
+    in the air), the lowest point of the body (mesh vertices or box corners) at the level under
+    the hub. One object the rotor service steps, saves and restores."""
 
     def __init__(self, scene, body, model, g):
         from rotor import Environment
@@ -58,13 +65,17 @@ class Flight:
         return dataclasses.replace(self.env0, hub_height=hub_height, controls=controls,
                                    contact_time=self.contact_time)
 
-    def __call__(self, t, state, level):
+    def __call__(self, t, state, level, fluid_force=None):
         from rotor import state_arrays
         x, q, v, w = state_arrays(state)
         rot = quat.to_matrix(q)
         hub_z = x[2] + (rot @ self.hub)[2]
         if self.contact_time is None and self.watches_contact:
-            if float((x[2] + (rot @ self.points)[2]).min()) <= level:
+            if fluid_force is not None:
+                touched = float(np.linalg.norm(fluid_force)) > CONTACT_FORCE * self.weight
+            else:
+                touched = float((x[2] + (rot @ self.points)[2]).min()) <= level
+            if touched:
                 self.contact_time = float(t)
         controls = None
         if self.controller is not None:

@@ -22,6 +22,8 @@ def _work(part) -> None:
                                             or flight.controller is not None) else None
     states = part.inbox("body", "state")
     surfaces = part.inbox("sph", "surface")
+    # the water's force of the step before tells the contact (published before state k exists)
+    fluid = part.inbox("sph", "loads") if flight.watches_contact else None
     first, deadline = part.begin()
     run_dir, resume = part.config.get("run_dir"), part.config.get("resume_step")
     k0 = k = resume or 0
@@ -36,7 +38,10 @@ def _work(part) -> None:
             checkpoint.save_or_warn(run_dir, k, "rotor", {},
                                     {"model_state": save_rotor(wrench.model)})
         level = surfaces.take(k, first if k == k0 else deadline).level
-        f, m = wrench(s.sim_time, s, level)
+        fl = None
+        if fluid is not None and k > k0:
+            fl = schemas.as_array(fluid.take(k - 1, deadline).force)
+        f, m = wrench(s.sim_time, s, level, fl)
         pub.put(schemas.encode(schemas.Loads(step=k, sim_time=s.sim_time, force=schemas.vec3(f),
                                              moment=schemas.vec3(m), source="rotor")))
         if state_pub is not None:

@@ -92,6 +92,8 @@ def replay_rotor(path, model: str, params: dict, out, hub=None) -> dict:
     recs, complete = records(path)
     # the water level each step's rotor saw, as recorded (absent: the still-water level)
     levels = {r.msg.step: r.msg.level for r in by_topic(recs, "/sph/surface")}
+    # the water's force of each step (the contact watch reads the step before's)
+    fluid = {r.msg.step: schemas.as_array(r.msg.force) for r in by_topic(recs, "/sph/loads")}
     meta = metadata(path) | {"replay_of": str(path), "replay_rotor_model": model,
                              "replay_rotor_params": repr(params)}
     log = McapLog(out, meta)
@@ -105,7 +107,7 @@ def replay_rotor(path, model: str, params: dict, out, hub=None) -> dict:
         if r.topic.endswith("/body/state"):
             run_id = r.topic.split("/")[1]
             s = r.msg
-            f, m = wrench(s.sim_time, s, levels.get(s.step))
+            f, m = wrench(s.sim_time, s, levels.get(s.step), fluid.get(s.step - 1))
             msg = schemas.Loads(step=s.step, sim_time=s.sim_time, force=schemas.vec3(f),
                                 moment=schemas.vec3(m), source=f"replay-rotor:{model}")
             log.write(keys.key(run_id, "replay_rotor", "loads"), schemas.encode(msg), r.log_time,
