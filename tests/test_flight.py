@@ -170,7 +170,7 @@ def test_stack_equals_in_process_with_rotor_controller_and_airframe(tmp_path):
     from sph_engine.solver import advance
     root = Path(__file__).parents[1] / "services/scene"
     text = (root / "scenes/heli-ditch-forward.toml").read_text()
-    text = text.replace("center = [4.4, 0.5, 1.16]", "center = [4.4, 0.5, 0.75]")
+    text = text.replace("center = [4.7, 0.5, 1.16]", "center = [4.7, 0.5, 0.75]")
     text = text.replace('"../meshes/generic_fuselage.stl"', f'"{root / "meshes/generic_fuselage.stl"}"')
     scene = tmp_path / "low.toml"
     scene.write_text(text)
