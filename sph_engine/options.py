@@ -14,6 +14,7 @@ DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
 VISCOSITY = {"artificial": 0, "laminar": 1}
 NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
 BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
+FILTERS = {"none": 0, "shepard": 1, "mls": 2}  # density filters every N steps, eqs. 43-46
 BOUNDARY_METHODS = ("dbc", "mdbc")  # boundary densities by continuity, or from ghost nodes
 
 
@@ -39,6 +40,8 @@ class SPHOptions:
     alpha: float = 0.01             # Monaghan artificial viscosity coefficient
     nu: float = 1.0e-6              # kinematic viscosity for "laminar" [m^2/s]
     xsph: float = 0.0               # XSPH epsilon, eq. 38; 0 = off
+    density_filter: str = "none"    # "none", "shepard" (eqs. 43-44) or "mls" (eqs. 45-46)
+    filter_every: int = 30          # steps between two filter passes
     neighbours: str = "cell-list"   # "cell-list" or "all-pairs" (reference)
     reach: int = 2                  # cell-list cells per kernel support: cells of side
                                     # support / 2 cut the pairs tested by ~1/3 (2D) to 2/5 (3D)

@@ -18,13 +18,15 @@ from .integrator import (State, corrector, count_bad, predictor, pressure_pass, 
                          time_step)
 from .bodies import body_wrench, place_body
 from .diagnostics import surface_near
-from .interaction import CellList, PairFields, PairRates, Scheme, make_interaction, make_prm
+from .interaction import (P_ALPHA_K, P_INV_H, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
+                          make_interaction, make_prm)
 from .kinds import FLUID, kind_name
 from .neighbours import (Grid, cell_index, counting_sort, gather, gather_rows, make_grid,
                          mark_fluid_cells)
 from .mdbc import make_boundary_density
+from .filters import make_density_filter
 from .wavemaker import damp_zone
-from .options import (BODY_BC, CONTINUITY, DIFFUSION, NEIGHBOURS, VISCOSITY,
+from .options import (BODY_BC, CONTINUITY, DIFFUSION, FILTERS, NEIGHBOURS, VISCOSITY,
                       SPHOptions)
 from .particles import Particles
 
@@ -95,6 +97,7 @@ class Run:
     boundary_geometry: tuple = ()      # mDBC: (normals (dim, npid), depth (npid,)) by pid
     next_output: float = 0.0           # time of the next output (advance keeps it)
     damping: tuple = ()                # damping zone (x0, x1, sigma_max) (wavemaker.py), or ()
+    density_filter: Callable = None    # Shepard / MLS pass every opts.filter_every steps, or None
 
 
 def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
@@ -153,7 +156,9 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
               boundary_density=make_boundary_density(dim, kid, opts.reach) if mdbc else None,
               boundary_geometry=tuple(np.ascontiguousarray(a, float) for a in boundary_geometry)
               if mdbc else (),
-              damping=tuple(float(v) for v in damping))
+              damping=tuple(float(v) for v in damping),
+              density_filter=make_density_filter(dim, kid, opts.reach, FILTERS[opts.density_filter])
+              if opts.density_filter != "none" else None)
     place_bodies(run)
     check(run)
     return run
@@ -211,6 +216,13 @@ def couple_bodies(run: Run, dt: float) -> None:
         b.advance(wrench, dt, run.t)
 
 
+def filter_density(run: Run) -> None:
+    """The density filter (filters.py) on the cell-sorted particles; rho_h is its scratch."""
+    p, w, g, prm = run.p, run.work, run.grid, run.prm
+    run.density_filter(p.pos, p.rho, p.mass, p.kind, w.cell_start, g.origin, 1.0 / g.cell,
+                       g.ncell, prm[P_INV_H], prm[P_ALPHA_K], prm[P_SUPPORT2], w.rho_h)
+
+
 def rates(w: Work) -> PairRates:
     return PairRates(w.acc, w.drho, w.xsph, w.mu_max)
 
@@ -236,6 +248,8 @@ def step(run: Run) -> float:
         place_bodies(run)  # also rotates the normals into the new particle order
         observe_surface(run)
     p, w = run.p, run.work
+    if run.density_filter is not None and run.step > 0 and run.step % o.filter_every == 0:
+        filter_density(run)
     c_max = forces(run, p.pos, p.vel, p.rho)
     a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)
     dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu,

@@ -11,7 +11,7 @@ from typing import Optional
 
 import numpy as np
 
-from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, KERNELS,
+from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, FILTERS, KERNELS,
                                 NEIGHBOURS, VISCOSITY, SPHOptions)
 from sph_engine.particles import FILLS
 from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
@@ -33,6 +33,7 @@ _SPH_KEYS = {
     "viscosity": (str, tuple(VISCOSITY)), "alpha": (float, None), "nu": (float, None),
     "xsph": (float, None), "neighbours": (str, tuple(NEIGHBOURS)), "cfl": (float, None),
     "dt_min": (float, None), "dt_fixed": (float, None),
+    "density_filter": (str, tuple(FILTERS)), "filter_every": (int, None),
 }
 _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
              "end", "output_every", "nu"}
@@ -55,6 +56,10 @@ def _check_keys(src, path, table, known):
 
 
 def _scalar(src, path, value, typ, choices=None):
+    if typ is int:  # a count: a whole number >= 1
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise _err(src, path, f"expected a whole number >= 1, got {value!r}")
+        return value
     if typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise _err(src, path, f"expected a number, got {value!r}")
