@@ -144,3 +144,28 @@ def _axis(model, params, name, default):
         raise ValueError(f"{model}: {name} must be a non-zero 3-vector, got {v!r}")
     a = np.asarray(v, float)
     return tuple(float(c) for c in a / np.linalg.norm(a))
+
+
+def hold_errors(params: dict, ts, states, window=1.0) -> dict:
+    """Max |error| of pitch, roll [deg] and descent rate [m/s] against the targets a controller
+    of these params takes (from the first state where not given) over the last `window` seconds
+    of (ts, states) (rigid_body.BodyState), and their means."""
+    from rigid_body import quaternion as quat
+    ctl = Controller()
+    ctl.initialise(dict(params))
+    ctl.start(states[0])
+    ts = np.asarray(ts, float)
+    sel = ts >= ts[-1] - window - 1e-12
+    if not sel.any():
+        raise ValueError("no body states in the window")
+    rows = []
+    for s in (st for st, keep in zip(states, sel) if keep):
+        w = quat.to_matrix(s.q) @ s.omega
+        pitch, roll, _, _ = attitude(s.q, w, ctl.forward, ctl.up)
+        rows.append((math.degrees(pitch - ctl.target[0]), math.degrees(roll - ctl.target[1]),
+                     -s.v[2] - ctl.target[2]))
+    e = np.array(rows)
+    return {"pitch_deg": float(np.abs(e[:, 0]).max()), "roll_deg": float(np.abs(e[:, 1]).max()),
+            "descent_mps": float(np.abs(e[:, 2]).max()), "pitch_mean_deg": float(e[:, 0].mean()),
+            "roll_mean_deg": float(e[:, 1].mean()), "descent_mean_mps": float(e[:, 2].mean()),
+            "targets": [math.degrees(ctl.target[0]), math.degrees(ctl.target[1]), ctl.target[2]]}

@@ -205,6 +205,11 @@ def test_stack_equals_in_process_with_rotor_controller_and_airframe(tmp_path):
     assert omega[k - 1] == 85.4 and all(b < a for a, b in zip(omega[k:], omega[k + 1:]))  # spooling down
     files = plot(res.log, tmp_path / "plots")
     assert any(f.name == "flight.png" for f in files)
+    # and the hold before the contact, from the log (python -m services.logs.flight)
+    from services.logs.flight import approach_from_log
+    a = approach_from_log(res.log, window=0.05)
+    assert a["contact_time"] == rs[k].msg.sim_time and a["window"][1] == pytest.approx(a["contact_time"])
+    assert a["descent_mps"] < 0.05 and a["pitch_deg"] < 0.5
 
 
 def test_flight_state_saves_and_restores_for_resume():

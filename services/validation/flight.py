@@ -41,26 +41,9 @@ def fly(scene, t_end, dt=1e-3, level=-math.inf):
 
 
 def hold_errors(scene, ts, states, window=1.0):
-    """Max |error| of pitch, roll [deg] and descent rate [m/s] against the controller's targets
-    over the last `window` seconds, and their means."""
-    from rotor.controller import Controller, attitude
-    ctl = Controller()  # its axes are the scene's one nose and up (parse_flight.unify_axes)
-    ctl.initialise(dict(scene.controller.param_dict))
-    ctl.start(states[0])
-    sel = ts >= ts[-1] - window - 1e-12
-    if not sel.any():
-        raise ValueError("no body states in the window")
-    rows = []
-    for s in (st for st, keep in zip(states, sel) if keep):
-        w = rigid_body.quaternion.to_matrix(s.q) @ s.omega
-        pitch, roll, _, _ = attitude(s.q, w, ctl.forward, ctl.up)
-        rows.append((math.degrees(pitch - ctl.target[0]), math.degrees(roll - ctl.target[1]),
-                     -s.v[2] - ctl.target[2]))
-    e = np.array(rows)
-    return {"pitch_deg": float(np.abs(e[:, 0]).max()), "roll_deg": float(np.abs(e[:, 1]).max()),
-            "descent_mps": float(np.abs(e[:, 2]).max()), "pitch_mean_deg": float(e[:, 0].mean()),
-            "roll_mean_deg": float(e[:, 1].mean()), "descent_mean_mps": float(e[:, 2].mean()),
-            "targets": [math.degrees(ctl.target[0]), math.degrees(ctl.target[1]), ctl.target[2]]}
+    """The controller's hold errors over the last `window` seconds (rotor.controller)."""
+    from rotor.controller import hold_errors as errors
+    return errors(scene.controller.param_dict, ts, states, window)
 
 
 @case(name="approach", scene=SCENE,
@@ -90,44 +73,3 @@ def approach(dps, quiet=False, overrides=None, plot=None) -> dict:
                       f"{e['targets'][2]:.3f} m/s; horizontal speed {speed[0]:.3f} -> {speed[1]:.3f} m/s "
                       f"(not held); controls at the end: collective {row['collective']:+.3f}, cyclic "
                       f"long {row['cyclic_long']:+.3f}, lat {row['cyclic_lat']:+.3f} deg"]}
-
-
-def approach_from_log(path, window=1.0) -> dict:
-    """The hold errors of a recorded run over the `window` seconds before the fuselage touched
-    the water (the contact the rotor service logged on rotor/state)."""
-    from ..logs.read import by_topic, records, scene_of
-    scene = scene_of(path)
-    if scene.controller is None:
-        raise ValueError(f"{path}: the recorded scene has no [controller]: no targets to hold")
-    recs, _ = records(path)
-    rotor = by_topic(recs, "/rotor/state")
-    contact = next((r.msg.sim_time for r in rotor if r.msg.in_contact), None)
-    states = [rigid_body.BodyState(np.array([m.position.x, m.position.y, m.position.z]),
-                                   np.array([m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z]),
-                                   np.array([m.velocity.x, m.velocity.y, m.velocity.z]),
-                                   _body_rate(m))
-              for m in (r.msg for r in by_topic(recs, "/body/state"))]
-    ts = np.array([m.msg.sim_time for m in by_topic(recs, "/body/state")])
-    end = contact if contact is not None else ts[-1]
-    keep = ts <= end + 1e-12
-    e = hold_errors(scene, ts[keep], [s for s, k in zip(states, keep) if k], window)
-    return dict(e, contact_time=contact, window=[float(max(end - window, 0.0)), float(end)])
-
-
-def _body_rate(m):
-    """The body-frame angular velocity of a BodyState message (it carries the world one)."""
-    q = np.array([m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z])
-    w = np.array([m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z])
-    return rigid_body.quaternion.to_matrix(q).T @ w
-
-
-if __name__ == "__main__":  # python -m services.validation.flight RUN.mcap
-    import json
-    import sys
-    from ..logs.read import LogError
-    if len(sys.argv) != 2:
-        sys.exit("usage: python -m services.validation.flight RUN.mcap")
-    try:
-        print(json.dumps(approach_from_log(sys.argv[1]), indent=1))
-    except (LogError, ValueError, OSError) as e:
-        sys.exit(f"error: {e}")
