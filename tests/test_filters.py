@@ -119,3 +119,12 @@ def test_a_filter_runs_every_n_steps_and_no_filter_costs_nothing(monkeypatch):
 def test_bad_filter_keys_are_named(key, value, match):
     with pytest.raises(SceneError, match=f"{key}: .*{match}"):
         load_scene("dam-break-2d", {key: value})
+
+
+def test_the_pressure_noise_measure_ignores_smooth_fields_and_sees_noise():
+    from services.validation.filters import pressure_noise
+    pos, _ = disordered_block(2, n=20)
+    smooth = 1000.0 + 9810.0 * (1.0 - pos[1]) - 300.0 * pos[0]  # hydrostatic plus a tilt
+    assert pressure_noise(pos, smooth, 2.6 * DP) < 1e-8
+    noise = np.random.default_rng(5).normal(0.0, 10.0, pos.shape[1])
+    assert 9.0 < pressure_noise(pos, smooth + noise, 2.6 * DP) < 13.0

@@ -9,7 +9,7 @@ import importlib
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-CASE_MODULES = ("fluid", "bodies", "entry", "probes", "waves", "rotor", "flight")
+CASE_MODULES = ("fluid", "bodies", "entry", "probes", "waves", "rotor", "flight", "filters")
 
 
 @dataclass(frozen=True)
