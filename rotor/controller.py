@@ -1,7 +1,9 @@
 """A simple flight controller: holds a pitch and a roll attitude with the cyclic and a descent
 rate with the collective (PID on each), from the body state, until the fuselage touches the
-water; then it holds its last controls. Its outputs are increments on the rotor's own collective
-and cyclic [deg], passed to the rotor model in Environment.controls.
+water; then the collective holds its last value and the cyclic keeps the attitude
+(after_contact = "hold-attitude", default) or holds as well ("freeze"). Its outputs are
+increments on the rotor's own collective and cyclic [deg], passed to the rotor model in
+Environment.controls.
 
 Sign conventions (forward f, up u in body axes; right = f x u): pitch is nose-up positive,
 roll right-wing-down positive; positive longitudinal cyclic tilts the thrust forward (a
@@ -46,7 +48,7 @@ class Controller:
     cyclic_range (limits of the increments [deg]), forward and up (body axes, default +x, +z),
     trim (default true: start from the controls that balance the start's forces and moments)."""
 
-    params = {"pitch", "roll", "descent_rate", "forward", "up", "trim", *GAINS, *LIMITS}
+    params = {"pitch", "roll", "descent_rate", "forward", "up", "trim", "after_contact", *GAINS, *LIMITS}
 
     def initialise(self, params: dict) -> None:
         n = "controller"
@@ -65,6 +67,10 @@ class Controller:
         self.up = _axis(n, params, "up", (0.0, 0.0, 1.0))
         if abs(float(np.dot(self.forward, self.up))) > 1e-6:
             raise ValueError(f"{n}: forward {list(self.forward)} and up {list(self.up)} must be perpendicular")
+        self.after_contact = params.get("after_contact", "hold-attitude")
+        if self.after_contact not in ("hold-attitude", "freeze"):
+            raise ValueError(f"{n}: after_contact must be \"hold-attitude\" or \"freeze\", got "
+                             f"{self.after_contact!r}")
         self.trim = params.get("trim", True)
         if not isinstance(self.trim, bool):
             raise ValueError(f"{n}: trim must be true or false, got {self.trim!r}")
@@ -89,8 +95,10 @@ class Controller:
                      0.0 if g["ki_descent"] else c0)
 
     def controls(self, t, state, contact=False) -> dict:
-        """{collective, cyclic_long, cyclic_lat} increments [deg] at this state."""
-        if self.frozen is not None:
+        """{collective, cyclic_long, cyclic_lat} increments [deg] at this state. From the
+        contact on, the collective holds its last value (no descent rate to keep on the water);
+        the cyclic keeps the attitude (after_contact = "hold-attitude") or holds too ("freeze")."""
+        if self.frozen is not None and self.after_contact == "freeze":
             return self.frozen
         if self.integral is None:
             self.start(state)
@@ -115,10 +123,13 @@ class Controller:
                 self.integral[i] = trial
             u.append(_clip(sign[i] * (kp[i] * e[i] + ki[i] * self.integral[i]) + damp[i] + self.bias[i],
                            limit[i]))
-        out = {"collective": u[2], "cyclic_long": u[0], "cyclic_lat": u[1]}
-        if contact:
-            self.frozen = out
-        return out
+        if contact and self.frozen is None:
+            self.frozen = {"collective": u[2], "cyclic_long": u[0], "cyclic_lat": u[1]}
+        if self.frozen is not None:
+            u[2] = self.frozen["collective"]
+            if self.after_contact == "freeze":
+                return self.frozen
+        return {"collective": u[2], "cyclic_long": u[0], "cyclic_lat": u[1]}
 
     def save_state(self):
         return {"integral": list(self.integral) if self.integral is not None else None,

@@ -84,23 +84,30 @@ def test_the_controller_flies_to_a_new_pitch_the_right_way():
     assert e["targets"][0] == pytest.approx(8.0) and e["pitch_deg"] < 0.5, e
 
 
-def test_contact_freezes_the_controls_and_starts_the_spool_down():
+@pytest.mark.parametrize("mode", ["hold-attitude", "freeze"])
+def test_contact_holds_the_collective_and_starts_the_spool_down(mode):
     from services.assemble.rotor import contact_points
-    scene = load_scene("heli-ditch-forward")
+    scene = load_scene("heli-ditch-forward", {"controller.after_contact": mode})
     # the water at 0.8 m; contact: the first state whose lowest mesh vertex is at that level
     # (near t = (1.16 - 0.15 - 0.8) / 0.474 = 0.44 s; the ground effect slows the descent)
     pts = contact_points(scene.bodies[0].shape)
-    ts, states, reports = fly(scene, 0.6, level=0.8)
+    ts, states, reports = fly(scene, 0.9, level=0.8)
     k = next(i for i, r in enumerate(reports) if r["in_contact"])
     lowest = [float((s.x[2] + (quat.to_matrix(s.q) @ pts)[2]).min()) for s in states]
     assert lowest[k] <= 0.8 < lowest[k - 1] and 0.4 < ts[k] < 0.5
-    after = [(r["collective"], r["cyclic_long"], r["cyclic_lat"]) for r in reports[k:]]
-    assert len(set(after)) == 1  # frozen
+    assert len({r["collective"] for r in reports[k:]}) == 1  # the collective holds
+    lat = {r["cyclic_lat"] for r in reports[k:]}
+    assert (len(lat) == 1) == (mode == "freeze")
     assert reports[k - 1]["omega"] == 85.4
     tau = 0.3
     for r, t in zip(reports[k:], ts[k:]):
         assert r["omega"] == pytest.approx(85.4 / (1 + (t - ts[k]) / tau), rel=1e-12)
     assert reports[-1]["thrust"] < 0.6 * reports[k]["thrust"]
+    # the tail rotor stops with the engine; a frozen lateral cyclic (trimmed against its side
+    # force) then rolls the fuselage over, the attitude hold keeps it near level
+    s = states[-1]
+    roll = math.degrees(attitude(s.q, quat.to_matrix(s.q) @ s.omega, (-1, 0, 0))[1])
+    assert (abs(roll) > 20.0) if mode == "freeze" else (abs(roll) < 5.0)
 
 
 def scene_with(**tables):
@@ -118,6 +125,8 @@ def scene_with(**tables):
      "unknown parameter"),
     ({"rotor": {"model": "shaft-rotor", "radius": 0.5, "omega": 80}, "controller": {"trim": "yes"}},
      "trim must be true or false"),
+    ({"rotor": {"model": "shaft-rotor", "radius": 0.5, "omega": 80}, "controller": {"after_contact": "land"}},
+     "after_contact must be"),
     ({"airframe": {}}, "airframe.drag_area: missing"),
     ({"airframe": {"drag_area": [0.1, -0.1, 0]}}, "airframe.drag_area: must not be negative"),
     ({"airframe": {"drag_area": [0.1, 0, 0], "forward": [1, 0, 1]}}, "must be perpendicular"),
