@@ -37,11 +37,11 @@ def make_density_filter(dim: int, kernel: int, reach: int, method: int):
                 out[i] = rho[i]
                 continue
             a = np.zeros((M, M))
+            num = np.zeros(M)  # sum m_j W_ij (1, x_ij / h): rho_i = beta . num (eq. 45)
             c = np.zeros(3, np.int64)
             for d in range(DIM):
                 k = int(np.floor((pos[d, i] - origin[d]) * inv_cell))
                 c[d] = min(max(k, 0), ncell[d] - 1)
-            num = 0.0
             for zz in range(max(c[2] - R, 0), min(c[2] + R, nz - 1) + 1):
                 for yy in range(max(c[1] - R, 0), min(c[1] + R, ny - 1) + 1):
                     row = nx * (yy + ny * zz)
@@ -56,11 +56,12 @@ def make_density_filter(dim: int, kernel: int, reach: int, method: int):
                             continue
                         w = kernel_wf(KERNEL, rr2, inv_h, alpha_k)[0]
                         v = mass[j] / rho[j]
-                        num += mass[j] * w
+                        num[0] += mass[j] * w
                         a[0, 0] += w * v
                         if MLS:  # in units of h: A's entries O(1), its pivots comparable
                             x = (r0 * inv_h, r1 * inv_h, r2 * inv_h)
                             for p in range(DIM):
+                                num[p + 1] += mass[j] * w * x[p]
                                 a[0, p + 1] += w * v * x[p]
                                 for q in range(p, DIM):
                                     a[p + 1, q + 1] += w * v * x[p] * x[q]
@@ -68,34 +69,18 @@ def make_density_filter(dim: int, kernel: int, reach: int, method: int):
                 out[i] = rho[i]
                 continue
             if not MLS:
-                out[i] = num / a[0, 0]
+                out[i] = num[0] / a[0, 0]
                 continue
             for p in range(M):  # symmetric
                 for q in range(p):
                     a[p, q] = a[q, p]
             beta = _first_column_of_inverse(a, M)
             if beta[0] != beta[0]:  # singular: Shepard
-                out[i] = num / a[0, 0]
+                out[i] = num[0] / a[0, 0]
                 continue
-            # second pass: rho_i = sum_j m_j (beta_0 + beta . x_ij) W_ij
             s = 0.0
-            for zz in range(max(c[2] - R, 0), min(c[2] + R, nz - 1) + 1):
-                for yy in range(max(c[1] - R, 0), min(c[1] + R, ny - 1) + 1):
-                    row = nx * (yy + ny * zz)
-                    j0 = cell_start[row + max(c[0] - R, 0)]
-                    j1 = cell_start[row + min(c[0] + R, nx - 1) + 1]
-                    for j in range(j0, j1):
-                        r0 = pos[0, i] - pos[0, j]
-                        r1 = pos[1, i] - pos[1, j]
-                        r2 = pos[2, i] - pos[2, j] if DIM == 3 else 0.0
-                        rr2 = r0 * r0 + r1 * r1 + r2 * r2
-                        if rr2 >= support2:
-                            continue
-                        w = kernel_wf(KERNEL, rr2, inv_h, alpha_k)[0]
-                        lin = beta[0] + (beta[1] * r0 + beta[2] * r1) * inv_h
-                        if DIM == 3:
-                            lin += beta[3] * r2 * inv_h
-                        s += mass[j] * lin * w
+            for p in range(M):
+                s += beta[p] * num[p]
             out[i] = s
         for i in prange(n):
             rho[i] = out[i]
