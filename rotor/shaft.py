@@ -122,21 +122,23 @@ class ShaftRotor:
         if self.tau is None and ("torque" in params or "t_start" in params):
             raise ValueError(f"rotor {n}: torque and t_start describe a spool-down: give tau as well")
 
-    def omega(self, t, contact_time=None) -> float:
-        """Rotor speed [rad/s]: Omega0, or Omega0 sqrt(spool factor) after t_start (or after
-        the contact, with t_start = "contact")."""
+    def spool_start(self, contact_time=None):
+        """When the spool-down starts [s] (None: no spool-down, or a contact not yet made)."""
         if self.tau is None:
-            return self.omega0
-        start = contact_time if self.t_start == "contact" else self.t_start
+            return None
+        return contact_time if self.t_start == "contact" else self.t_start
+
+    def omega(self, t, contact_time=None) -> float:
+        """Rotor speed [rad/s]: Omega0, or Omega0 sqrt(spool factor) after the spool-down's
+        start (t_start, or the contact with t_start = "contact")."""
+        start = self.spool_start(contact_time)
         if start is None:
             return self.omega0
         return self.omega0 * math.sqrt(spool_factor(t - start, self.tau, self.torque))
 
     def spooling(self, t, contact_time=None) -> bool:
         """True once the spool-down has started (the engine no longer drives the rotor)."""
-        if self.tau is None:
-            return False
-        start = contact_time if self.t_start == "contact" else self.t_start
+        start = self.spool_start(contact_time)
         return start is not None and t >= start
 
     def theta0(self, env) -> float:

@@ -42,7 +42,6 @@ class Flight:
         from rotor import Environment
         self.model, self.name = model, scene.rotor.model
         self.weight = body.props.mass * g
-        self.mass, self.g = body.props.mass, g
         self.hub = np.asarray(scene.rotor.hub, float)
         air = scene.airframe  # the air the fuselage flies in is the rotor's too
         self.wind = np.asarray(air.wind if air else (0.0, 0.0, 0.0), float)
@@ -105,8 +104,7 @@ class Flight:
         about the CG at this state; horizontal balance is not asked (speed may drift)."""
         from scipy.optimize import fsolve
         from rotor import state_arrays
-        from rotor.controller import attitude
-        _, q, _, w = state_arrays(state)
+        _, q, _, _ = state_arrays(state)
         ctl = self.controller
         if hasattr(self.model, "save_state"):  # trimming steps the model: it must not remember
             from rotor import RotorModelError
@@ -132,7 +130,6 @@ class Flight:
             raise RotorModelError(f"controller: no trim at the start ({msg.strip()}; controls "
                                   f"{np.round(u, 3).tolist()} deg, limits {lim}); check the rotor's "
                                   f"hub, its collective or fraction, or set controller.trim = false")
-        attitude(q, w, ctl.forward, ctl.up)  # (validates the axes once more)
         return tuple(float(x) for x in u)
 
     def save_state(self):
