@@ -1,5 +1,7 @@
-"""Time integration: the symplectic scheme of DualSPHysics (Monaghan 2005; paper section 2.6),
-the variable time step, and the per-step stability check. Element-wise kernels, any dimension.
+"""Time integration (paper section 2.6): the symplectic predictor-corrector of DualSPHysics
+(Monaghan 2005; the default, two force evaluations per step) and three schemes with one force
+evaluation per step (Verlet with a corrective Euler step, leap-frog, semi-implicit Euler); the
+variable time step, and the per-step stability check. Element-wise kernels, any dimension.
 
 Fluid particles move; wall particles (DBC) keep their position and velocity and only evolve
 their density, which is clamped at rho0 from below so a wall never pulls fluid in
@@ -127,6 +129,68 @@ def corrector_kernel(pos, vel, rho, acc, drho, xsph, rho_h, kind, gravity, rho0,
                 vel[d, i] = v1
         else:
             rho[i] = max(r, rho0)
+
+
+# The one-evaluation schemes, as run-time modes of one update kernel (a branch per particle
+# costs nothing next to the pair loop; one compiled kernel serves them all).
+VERLET, VERLET_EULER, LEAPFROG, EULER = 0, 1, 2, 3
+
+
+@njit(parallel=True, cache=True)
+def single_update(mode, pos, vel, rho, vel_hist, rho_hist, acc, drho, xsph, kind, gravity, rho0,
+                  dt, kick):
+    """n -> n+1 from the rates at n (acc without gravity, drho, XSPH), in place, per `mode`:
+
+    VERLET (eq. 53):        v+ = v- + 2 dt a,  x+ = x + dt v + dt^2 a / 2,  rho+ = rho- + 2 dt D
+                            (v-, rho-: the previous step's, kept in vel_hist, rho_hist)
+    VERLET_EULER (eq. 54):  v+ = v + dt a,     x+ = x + dt v + dt^2 a / 2,  rho+ = rho + dt D
+                            (every N steps: ties the odd and even sequences together again)
+    LEAPFROG (eqs. 49-51):  v(n+1/2) = v(n-1/2) + kick a, x+ = x + dt v(n+1/2),
+                            v+ = v(n+1/2) + dt a / 2 (the estimate the next forces see); the same
+                            for rho. kick = (dt_prev + dt) / 2, dt / 2 on the first step; the
+                            half-step values live in vel_hist, rho_hist.
+    EULER (eq. 48):         v+ = v + dt a,  x+ = x + dt v+,  rho+ = rho + dt D (semi-implicit)
+
+    Variable dt enters Verlet as in DualSPHysics (2 dt, not dt_prev + dt). XSPH adds its
+    correction to the velocity that moves the particle. Walls (DBC) and bodies keep position and
+    velocity; their density follows the same update, clamped at rho0 from below."""
+    dim, n = pos.shape
+    use_xsph = xsph.shape[1] == n
+    half_dt2 = 0.5 * dt * dt
+    for i in prange(n):
+        fluid = kind[i] == FLUID
+        if fluid:
+            for d in range(dim):
+                a = acc[d, i] + gravity[d]
+                v = vel[d, i]
+                s = xsph[d, i] if use_xsph else 0.0
+                if mode == VERLET or mode == VERLET_EULER:
+                    v1 = vel_hist[d, i] + 2.0 * dt * a if mode == VERLET else v + dt * a
+                    pos[d, i] += dt * (v + s) + half_dt2 * a
+                    vel_hist[d, i] = v
+                elif mode == LEAPFROG:
+                    vh = vel_hist[d, i] + kick * a
+                    pos[d, i] += dt * (vh + s)
+                    v1 = vh + 0.5 * dt * a
+                    vel_hist[d, i] = vh
+                else:
+                    v1 = v + dt * a
+                    pos[d, i] += dt * (v1 + s)
+                vel[d, i] = v1
+        r0 = rho[i]
+        if mode == VERLET:
+            r = rho_hist[i] + 2.0 * dt * drho[i]
+            rho_hist[i] = r0
+        elif mode == VERLET_EULER:
+            r = r0 + dt * drho[i]
+            rho_hist[i] = r0
+        elif mode == LEAPFROG:
+            rh = rho_hist[i] + kick * drho[i]
+            r = rh + 0.5 * dt * drho[i]
+            rho_hist[i] = rh if fluid else max(rh, rho0)
+        else:
+            r = r0 + dt * drho[i]
+        rho[i] = r if fluid else max(r, rho0)
 
 
 @njit(parallel=True, cache=True)

@@ -15,6 +15,7 @@ VISCOSITY = {"artificial": 0, "laminar": 1}
 NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
 BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
 FILTERS = {"none": 0, "shepard": 1, "mls": 2}  # density filters every N steps, eqs. 43-46
+INTEGRATORS = {"symplectic": 0, "verlet": 1, "leapfrog": 2, "semi-implicit-euler": 3}
 BOUNDARY_METHODS = ("dbc", "mdbc")  # boundary densities by continuity, or from ghost nodes
 
 
@@ -42,6 +43,10 @@ class SPHOptions:
     xsph: float = 0.0               # XSPH epsilon, eq. 38; 0 = off
     density_filter: str = "none"    # "none", "shepard" (eqs. 43-44) or "mls" (eqs. 45-46)
     filter_every: int = 30          # steps between two filter passes
+    integrator: str = "symplectic"  # paper section 2.6: symplectic (two force evaluations per
+                                    # step), or one per step: verlet (eqs. 53-54), leapfrog
+                                    # (eqs. 49-51), semi-implicit-euler (eq. 48)
+    verlet_every: int = 40          # Verlet: a corrective Euler step every N steps (eq. 54)
     neighbours: str = "cell-list"   # "cell-list" or "all-pairs" (reference)
     reach: int = 2                  # cell-list cells per kernel support: cells of side
                                     # support / 2 cut the pairs tested by ~1/3 (2D) to 2/5 (3D)
@@ -81,6 +86,11 @@ class SPHOptions:
         """DBC body particles take the fluid pressure at the wall (skin pressures); the repulsive
         boundary's do not."""
         return self.body_boundary == "dbc"
+
+    @property
+    def force_evaluations(self) -> int:
+        """Interaction passes per time step: two for the symplectic predictor-corrector."""
+        return 2 if self.integrator == "symplectic" else 1
 
     @property
     def kernel_id(self) -> int:

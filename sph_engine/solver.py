@@ -1,5 +1,5 @@
-"""The SPH time loop: sort by cell, EOS, interaction, symplectic predictor/corrector, variable
-dt, stability guard. Plain functions over the `Particles` arrays and a few work buffers.
+"""The SPH time loop: sort by cell, EOS, interaction, the integrator (symplectic
+predictor/corrector, or a one-evaluation scheme), variable dt, stability guard. Plain functions over the `Particles` arrays and a few work buffers.
 
     opts = SPHOptions(dim=2, dp=0.02, c0=44.0, ...)
     run = prepare(particles, opts, domain_lo, domain_hi)
@@ -14,8 +14,8 @@ import numpy as np
 
 from . import kernels
 from .eos import tait_b
-from .integrator import (State, corrector, count_bad, predictor, pressure_pass, step_limits,
-                         time_step)
+from .integrator import (EULER, LEAPFROG, VERLET, VERLET_EULER, State, corrector, count_bad,
+                         predictor, pressure_pass, single_update, step_limits, time_step)
 from .bodies import body_wrench, place_body
 from .diagnostics import surface_near
 from .interaction import (P_ALPHA_K, P_INV_H, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
@@ -98,6 +98,9 @@ class Run:
     next_output: float = 0.0           # time of the next output (advance keeps it)
     damping: tuple = ()                # damping zone (x0, x1, sigma_max) (wavemaker.py), or ()
     density_filter: Callable = None    # Shepard / MLS pass every opts.filter_every steps, or None
+    history: tuple = ()       # Verlet: (v, rho) of step n-1; leap-frog: (v, rho) at n-1/2;
+                              # (dim, 0), (0,) for semi-implicit Euler; () for symplectic
+    history_tmp: tuple = ()   # their sort scratch
 
 
 def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
@@ -159,6 +162,11 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
               damping=tuple(float(v) for v in damping),
               density_filter=make_density_filter(dim, kid, opts.reach, FILTERS[opts.density_filter])
               if opts.density_filter != "none" else None)
+    if opts.integrator != "symplectic":
+        keep = opts.integrator in ("verlet", "leapfrog")
+        run.history = ((p.vel.copy(), p.rho.copy()) if keep else
+                       (np.zeros((dim, 0)), np.zeros(0)))
+        run.history_tmp = tuple(np.empty_like(a) for a in run.history) if keep else ()
     place_bodies(run)
     check(run)
     return run
@@ -183,6 +191,11 @@ def sort_by_cell(run: Run) -> None:
     run.work = w._replace(pos_h=p.pos, vel_h=p.vel, rho_h=p.rho, mass_tmp=p.mass,
                           kind_tmp=p.kind, pid_tmp=p.pid)
     mark_fluid_cells(w.cell, run.p.kind, FLUID, w.cell_fluid)
+    if run.history_tmp:
+        (vh, rh), (vt, rt) = run.history, run.history_tmp
+        gather_rows(vh, w.perm, vt)
+        gather(rh, w.perm, rt)
+        run.history, run.history_tmp = run.history_tmp, run.history
 
 
 def place_bodies(run: Run) -> None:
@@ -240,45 +253,97 @@ def forces(run: Run, pos, vel, rho) -> float:
     return o.c0 * (rmax / o.rho0) ** (0.5 * (o.gamma - 1.0))
 
 
-def step(run: Run) -> float:
-    """Advance one symplectic step; returns dt."""
-    o = run.opts
+def begin_step(run: Run) -> None:
+    """What every scheme does first: sort by cell, bodies to their pose, the density filter."""
     sort_by_cell(run)
     if run.bodies:
         place_bodies(run)  # also rotates the normals into the new particle order
         observe_surface(run)
-    p, w = run.p, run.work
+    o = run.opts
     if run.density_filter is not None and run.step > 0 and run.step % o.filter_every == 0:
+        before = run.p.rho.copy() if run.history else None
         filter_density(run)
-    c_max = forces(run, p.pos, p.vel, p.rho)
+        if before is not None and run.history[1].size:
+            # the stored density (n-1 or n-1/2) moves with the filtered one: the scheme's rate
+            # D = (rho - rho_hist) / dt stays what it was
+            run.history[1][:] += run.p.rho - before
+
+
+def choose_dt(run: Run, c_max: float) -> float:
+    """The variable time step from the rates of the evaluation just done (Monaghan & Kos), or
+    the forced one; stops the run when it collapses."""
+    o, p, w = run.opts, run.p, run.work
     a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)
-    dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu,
-                                 o.laminar_nu)
+    dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu, o.laminar_nu)
     run.dt_cfl = dt
     if o.dt_fixed is not None:
-        dt, run.dt_limit = o.dt_fixed, "fixed"
-    else:
-        if not dt >= run.dt_min:
-            raise StabilityError(
-                f"step {run.step}, t = {run.t:.6g} s: time step {dt:.3e} s fell below the "
-                f"floor {run.dt_min:.3e} s (set by the {run.dt_limit} limit; max |a| = "
-                f"{math.sqrt(a2):.3g} m/s^2, max |v| = {math.sqrt(v2):.3g} m/s). Likely cause: "
-                f"particles colliding or a wall being penetrated; try a smaller cfl, more wall "
-                f"layers or a larger c0.")
-    predictor(p, rates(w), State(w.pos_h, w.vel_h, w.rho_h), run.gravity, o.rho0, dt)
-    forces(run, w.pos_h, w.vel_h, w.rho_h)
-    corrector(p, rates(w), w.rho_h, run.gravity, o.rho0, dt)
+        run.dt_limit = "fixed"
+        return o.dt_fixed
+    if not dt >= run.dt_min:
+        raise StabilityError(
+            f"step {run.step}, t = {run.t:.6g} s: time step {dt:.3e} s fell below the "
+            f"floor {run.dt_min:.3e} s (set by the {run.dt_limit} limit; max |a| = "
+            f"{math.sqrt(a2):.3g} m/s^2, max |v| = {math.sqrt(v2):.3g} m/s). Likely cause: "
+            f"particles colliding or a wall being penetrated; try a smaller cfl, more wall "
+            f"layers or a larger c0.")
+    return dt
+
+
+def end_step(run: Run, dt: float) -> None:
+    """What every scheme does last: the damping zone, the bodies take the loads of the last
+    evaluation and move, the clocks, the stability guard."""
+    p = run.p
     if run.damping:
         damp_zone(p.pos, p.vel, p.kind, *run.damping, dt)
+        if run.history and run.history[0].size:
+            damp_zone(p.pos, run.history[0], p.kind, *run.damping, dt)
     if run.bodies:
-        couple_bodies(run, dt)  # loads at n+1/2 -> body pose at n+1
+        couple_bodies(run, dt)
         place_bodies(run)
     run.t_last = run.t
     run.t += dt
     run.step += 1
     run.dt = dt
     check(run)
+
+
+def step_symplectic(run: Run) -> float:
+    """Predictor to n+1/2 with the rates at n, corrector to n+1 with the rates at n+1/2; the
+    bodies take the loads at n+1/2 (body particles stay at pose n through the step)."""
+    o = run.opts
+    begin_step(run)
+    p, w = run.p, run.work
+    dt = choose_dt(run, forces(run, p.pos, p.vel, p.rho))
+    predictor(p, rates(w), State(w.pos_h, w.vel_h, w.rho_h), run.gravity, o.rho0, dt)
+    forces(run, w.pos_h, w.vel_h, w.rho_h)
+    corrector(p, rates(w), w.rho_h, run.gravity, o.rho0, dt)
+    end_step(run, dt)
     return dt
+
+
+def step_single(run: Run) -> float:
+    """One force evaluation at n, then Verlet, leap-frog or semi-implicit Euler to n+1; the
+    bodies take the loads at n (one exchange per evaluation over the stack)."""
+    o = run.opts
+    begin_step(run)
+    p, w = run.p, run.work
+    dt = choose_dt(run, forces(run, p.pos, p.vel, p.rho))
+    kick = 0.0
+    if o.integrator == "verlet":
+        mode = VERLET_EULER if run.step % o.verlet_every == 0 else VERLET
+    elif o.integrator == "leapfrog":
+        mode, kick = LEAPFROG, 0.5 * dt if run.step == 0 else 0.5 * (run.dt + dt)
+    else:
+        mode = EULER
+    single_update(mode, p.pos, p.vel, p.rho, *run.history, w.acc, w.drho, w.xsph, p.kind,
+                  run.gravity, o.rho0, dt, kick)
+    end_step(run, dt)
+    return dt
+
+
+def step(run: Run) -> float:
+    """Advance one time step with the scene's integrator; returns dt."""
+    return step_symplectic(run) if run.opts.integrator == "symplectic" else step_single(run)
 
 
 def check(run: Run) -> None:

@@ -59,10 +59,14 @@ def test_end_to_end_every_step_once_in_order(tmp_path):
     assert all(k.startswith(f"ditch/{res.run_id}/") for k in log)
 
 
-@pytest.mark.parametrize("method", ["dbc", "mdbc"])
-def test_cosim_trajectory_equals_in_process(tmp_path, method):
-    # through the water impact at t = 0.32 s; mDBC takes the body geometry over the link too
-    over = {"sph.dp": 0.08, "time.end": 0.4, "boundary.method": method}
+@pytest.mark.parametrize("method, integrator", [("dbc", "symplectic"), ("mdbc", "symplectic"),
+                                                ("dbc", "verlet")])
+def test_cosim_trajectory_equals_in_process(tmp_path, method, integrator):
+    # through the water impact at t = 0.32 s; mDBC takes the body geometry over the link too;
+    # a one-evaluation integrator exchanges the loads at n once per step, as the symplectic
+    # scheme exchanges those at n+1/2
+    over = {"sph.dp": 0.08, "time.end": 0.4, "boundary.method": method,
+            "sph.integrator": integrator}
     run = build_run(load_scene("cube-drop-2d", over))
     advance(run, 0.4)
     ref = run.bodies[0].state

@@ -215,6 +215,7 @@ class Schedule:
 # --- what each service saves ---------------------------------------------------------------
 
 _PARTICLE_FIELDS = ("pos", "vel", "rho", "mass", "kind", "pid")
+_HISTORY = ("vel_hist", "rho_hist")
 _RUN_CLOCKS = ("t", "t_last", "step", "dt", "dt_limit", "dt_cfl", "wall_s", "wall_steps", "mass0",
                "next_output")
 
@@ -226,6 +227,8 @@ def fluid_state(run) -> tuple:
     arrays = {f: getattr(run.p, f) for f in _PARTICLE_FIELDS}
     for i, w in enumerate(run.wrench_scratch):
         arrays[f"wrench{i}"] = w
+    for name, a in zip(_HISTORY, run.history):  # Verlet / leap-frog: v and rho of n-1 (n-1/2)
+        arrays[name] = a
     return arrays, {k: getattr(run, k) for k in _RUN_CLOCKS}
 
 
@@ -246,6 +249,12 @@ def restore_fluid(run, arrays: dict, info: dict, where: str = "checkpoint") -> N
     for i, w in enumerate(run.wrench_scratch):
         if f"wrench{i}" in arrays and arrays[f"wrench{i}"].shape == w.shape:
             w[:] = arrays[f"wrench{i}"]
+    if run.history and run.history[1].size:
+        saved = [arrays.get(name) for name in _HISTORY]
+        if any(a is None or a.shape != h.shape for a, h in zip(saved, run.history)):
+            raise CheckpointError(f"{where}: no {run.opts.integrator} history (v, rho of the step "
+                                  f"before) of this scene's shape: saved by another integrator?")
+        run.history = tuple(np.ascontiguousarray(a, float) for a in saved)
     for k in _RUN_CLOCKS:
         setattr(run, k, type(getattr(run, k))(info[k]))
     for b in run.bodies:  # links whose pose is a function of time (wave makers)

@@ -11,8 +11,8 @@ from typing import Optional
 
 import numpy as np
 
-from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, FILTERS, KERNELS,
-                                NEIGHBOURS, VISCOSITY, SPHOptions)
+from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, FILTERS,
+                                INTEGRATORS, KERNELS, NEIGHBOURS, VISCOSITY, SPHOptions)
 from sph_engine.particles import FILLS
 from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
 
@@ -34,6 +34,7 @@ _SPH_KEYS = {
     "xsph": (float, None), "neighbours": (str, tuple(NEIGHBOURS)), "cfl": (float, None),
     "dt_min": (float, None), "dt_fixed": (float, None),
     "density_filter": (str, tuple(FILTERS)), "filter_every": (int, None),
+    "integrator": (str, tuple(INTEGRATORS)), "verlet_every": (int, None),
 }
 _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
              "end", "output_every", "nu"}
