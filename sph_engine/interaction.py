@@ -29,13 +29,14 @@ from .terms import (artificial_viscosity, continuity_mass, continuity_volume, de
 
 # indices into the float parameter vector prm
 P_H, P_INV_H, P_ALPHA_K, P_SUPPORT2, P_ETA2, P_C0, P_RHO0, P_VISC, P_DELTA_H_C0, P_XSPH, \
-    P_GX, P_GY, P_GZ, P_GAMMA, P_DP, P_SWL, P_DEPTH = range(17)
-N_PRM = 17
+    P_GX, P_GY, P_GZ, P_GAMMA, P_DP, P_SWL, P_DEPTH, P_SPS_SMAG2, P_SPS_BLIN = range(19)
+N_PRM = 19
 
 
 class PairFields(NamedTuple):
     """What the pair loop reads, at the state it is evaluated at: pos, vel (dim, N), rho, mass,
-    kind, P/rho^2 (N,), and the body particles' world normals (dim, N or 0)."""
+    kind, P/rho^2 (N,), the body particles' world normals (dim, N or 0), and the SPS stress
+    tau/rho^2 (3 or 6, N; (3 or 6, 0) without SPS)."""
     pos: np.ndarray
     vel: np.ndarray
     rho: np.ndarray
@@ -43,6 +44,7 @@ class PairFields(NamedTuple):
     kind: np.ndarray
     p_rho2: np.ndarray
     normals: np.ndarray
+    tau: np.ndarray
 
 
 class CellList(NamedTuple):
@@ -56,11 +58,13 @@ class CellList(NamedTuple):
 
 class PairRates(NamedTuple):
     """What the pair loop writes: acc (dim, N) [m/s^2, without gravity], drho (N,), XSPH
-    velocity correction (dim, N, or (dim, 0) when off), max viscous mu (N,) for the time step."""
+    velocity correction (dim, N, or (dim, 0) when off), max viscous mu (N,) for the time step,
+    and with SPS each fluid particle's velocity-gradient sums (3 or 6, N; else (3 or 6, 0))."""
     acc: np.ndarray
     drho: np.ndarray
     xsph: np.ndarray
     mu_max: np.ndarray
+    gradv: np.ndarray
 
 
 class Scheme(NamedTuple):
@@ -69,7 +73,7 @@ class Scheme(NamedTuple):
     kernel: int
     continuity: int = 0
     diffusion: int = 2
-    viscosity: int = 0
+    viscosity: int = 0  # 0 artificial, 1 laminar, 2 laminar + SPS
     xsph: bool = False
     neighbours: int = 0
     body_bc: int = -1
@@ -78,9 +82,10 @@ class Scheme(NamedTuple):
 
 
 def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, gravity,
-             dp=0.0, swl=0.0, depth=1.0):
+             dp=0.0, swl=0.0, depth=1.0, sps_smagorinsky=0.12, sps_blin=0.0066):
     """The run-time float parameters of the loop, in the P_* order. gravity has dim entries;
-    dp, swl (still-water level) and depth feed the repulsive body boundary."""
+    dp, swl (still-water level) and depth feed the repulsive body boundary; the SPS constants
+    C_s and C_I (filter width dp) the SPS stress pass."""
     g = np.zeros(3)
     g[:len(gravity)] = gravity
     prm = np.zeros(N_PRM)
@@ -91,6 +96,8 @@ def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, g
     prm[P_GX], prm[P_GY], prm[P_GZ] = g
     prm[P_GAMMA] = gamma
     prm[P_DP], prm[P_SWL], prm[P_DEPTH] = dp, swl, depth
+    prm[P_SPS_SMAG2] = (sps_smagorinsky * dp) ** 2
+    prm[P_SPS_BLIN] = (2.0 / 3.0) * sps_blin * dp * dp
     return prm
 
 
@@ -112,7 +119,8 @@ def make_interaction(scheme: Scheme):
     KERNEL = scheme.kernel
     EQ19 = scheme.continuity == 1
     DIFF = scheme.diffusion
-    LAMINAR = scheme.viscosity == 1
+    LAMINAR = scheme.viscosity >= 1
+    SPS = scheme.viscosity == 2
     XSPH = scheme.xsph
     ALL_PAIRS = scheme.neighbours == 1
     BODIES = scheme.body_bc >= 0
@@ -128,8 +136,8 @@ def make_interaction(scheme: Scheme):
     # arrays reached through a (named) tuple argument (numba issues #5872 and #7135, still
     # so in 0.68: drho and mu_max stayed zero here), so the named tuples stop at `interact`.
     @njit(parallel=True, cache=True)
-    def pair_loop(pos, vel, rho, mass, kind, p_rho2, normals, cell, cell_start, cell_fluid,
-                  ncell, prm, acc, drho, xsph, mu_max):
+    def pair_loop(pos, vel, rho, mass, kind, p_rho2, normals, tau, cell, cell_start, cell_fluid,
+                  ncell, prm, acc, drho, xsph, mu_max, gradv):
         n = rho.size
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
         support2, eta2, c0, rho0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0], prm[P_RHO0]
@@ -155,6 +163,16 @@ def make_interaction(scheme: Scheme):
             dr = 0.0
             s0 = s1 = s2 = 0.0
             mu_i = 0.0
+            gxx = gyy = gzz = gxy = gxz = gyz = 0.0  # SPS: velocity-gradient sums
+            if SPS:  # tau_i / rho_i^2 (zero rows for walls and bodies)
+                if DIM == 2:
+                    tixx, tixy, tiyy = tau[0, i], tau[1, i], tau[2, i]
+                    tixz = tiyz = tizz = 0.0
+                else:
+                    tixx, tixy, tixz = tau[0, i], tau[1, i], tau[2, i]
+                    tiyy, tiyz, tizz = tau[3, i], tau[4, i], tau[5, i]
+            else:
+                tixx = tixy = tixz = tiyy = tiyz = tizz = 0.0
             # a wall or body particle takes nothing from other non-fluid particles: with no
             # fluid in its 3^dim cells (most wall particles, most of the time) its sums are 0
             # (and with mDBC a wall particle needs nothing from the loop at all)
@@ -243,6 +261,28 @@ def make_interaction(scheme: Scheme):
                         a0 += k * u0
                         a1 += k * u1
                         a2 += k * u2
+                    if SPS:
+                        if fluid_i:  # grad v_i = sum_j (m_j / rho_j) (v_j - v_i) grad_i W_ij
+                            vf = -m_j / rho_j * f
+                            gxx += vf * u0 * r0
+                            gyy += vf * u1 * r1
+                            gxy += vf * (u0 * r1 + u1 * r0)
+                            if DIM == 3:
+                                gzz += vf * u2 * r2_
+                                gxz += vf * (u0 * r2_ + u2 * r0)
+                                gyz += vf * (u1 * r2_ + u2 * r1)
+                        # eq. 35: += m_j (tau_i / rho_i^2 + tau_j / rho_j^2) . grad_i W_ij
+                        mf = m_j * f
+                        if DIM == 2:
+                            txx, txy, tyy = tixx + tau[0, j], tixy + tau[1, j], tiyy + tau[2, j]
+                            a0 += mf * (txx * r0 + txy * r1)
+                            a1 += mf * (txy * r0 + tyy * r1)
+                        else:
+                            txx, txy, txz = tixx + tau[0, j], tixy + tau[1, j], tixz + tau[2, j]
+                            tyy, tyz, tzz = tiyy + tau[3, j], tiyz + tau[4, j], tizz + tau[5, j]
+                            a0 += mf * (txx * r0 + txy * r1 + txz * r2_)
+                            a1 += mf * (txy * r0 + tyy * r1 + tyz * r2_)
+                            a2 += mf * (txz * r0 + tyz * r1 + tzz * r2_)
                     if XSPH and fluid_i and fluid_j:
                         k = xsph_coefficient(eps, m_j, rho_i, rho_j, w)
                         s0 -= k * u0
@@ -254,6 +294,12 @@ def make_interaction(scheme: Scheme):
                 acc[2, i] = a2
             drho[i] = 0.0 if MDBC and not fluid_i else dr
             mu_max[i] = mu_i
+            if SPS:
+                if DIM == 2:
+                    gradv[0, i], gradv[1, i], gradv[2, i] = gxx, gxy, gyy
+                else:
+                    gradv[0, i], gradv[1, i], gradv[2, i] = gxx, gxy, gxz
+                    gradv[3, i], gradv[4, i], gradv[5, i] = gyy, gyz, gzz
             if XSPH:
                 xsph[0, i] = s0
                 xsph[1, i] = s1

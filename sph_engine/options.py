@@ -11,11 +11,16 @@ GAUSSIAN, QUADRATIC, CUBIC, WENDLAND = 0, 1, 2, 3
 KERNELS = {"gaussian": GAUSSIAN, "quadratic": QUADRATIC, "cubic": CUBIC, "wendland": WENDLAND}
 CONTINUITY = {"mass": 0, "volume": 1}  # paper eq. 17, eq. 19
 DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
-VISCOSITY = {"artificial": 0, "laminar": 1}
+VISCOSITY = {"artificial": 0, "laminar": 1, "laminar-sps": 2}  # eq. 30; 31-32; + SPS 33-35
 NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
 BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
 FILTERS = {"none": 0, "shepard": 1, "mls": 2}  # density filters every N steps, eqs. 43-46
 INTEGRATORS = {"symplectic": 0, "verlet": 1, "leapfrog": 2, "semi-implicit-euler": 3}
+# Each integrator's own default Courant number. Symplectic, Verlet and leap-frog are stable at
+# DualSPHysics's 0.2. Semi-implicit Euler advances the density from the velocities at n, so the
+# acoustic (rho, v) pair is explicit Euler (amplification sqrt(1 + (omega dt)^2) a step) held
+# back only by diffusion and viscosity: unstable at 0.2 on the dam break, stable at 0.1.
+INTEGRATOR_CFL = {"symplectic": 0.2, "verlet": 0.2, "leapfrog": 0.2, "semi-implicit-euler": 0.1}
 BOUNDARY_METHODS = ("dbc", "mdbc")  # boundary densities by continuity, or from ghost nodes
 
 
@@ -40,6 +45,8 @@ class SPHOptions:
     viscosity: str = "artificial"   # "artificial" (eq. 30) or "laminar" (eqs. 31-32)
     alpha: float = 0.01             # Monaghan artificial viscosity coefficient
     nu: float = 1.0e-6              # kinematic viscosity for "laminar" [m^2/s]
+    sps_smagorinsky: float = 0.12   # SPS turbulence (eqs. 33-35): Smagorinsky constant C_s ...
+    sps_blin: float = 0.0066        # ... and C_I of the isotropic part; filter width dp
     xsph: float = 0.0               # XSPH epsilon, eq. 38; 0 = off
     density_filter: str = "none"    # "none", "shepard" (eqs. 43-44) or "mls" (eqs. 45-46)
     filter_every: int = 30          # steps between two filter passes
@@ -50,7 +57,8 @@ class SPHOptions:
     neighbours: str = "cell-list"   # "cell-list" or "all-pairs" (reference)
     reach: int = 2                  # cell-list cells per kernel support: cells of side
                                     # support / 2 cut the pairs tested by ~1/3 (2D) to 2/5 (3D)
-    cfl: float = 0.2
+    cfl: Optional[float] = None     # Courant number of the variable dt; default per integrator
+                                    # (INTEGRATOR_CFL)
     dt_min: Optional[float] = None  # floor [s]; default 1e-3 of the initial acoustic step
     dt_fixed: Optional[float] = None  # force a constant dt [s] (stress tests)
     gravity: tuple = (0.0, -9.81)   # [m/s^2], dim entries
@@ -74,18 +82,33 @@ class SPHOptions:
     @property
     def viscosity_coefficient(self) -> float:
         """The float the viscosity term takes: nu [m^2/s] (laminar) or alpha (artificial)."""
-        return self.nu if self.viscosity == "laminar" else self.alpha
+        return self.nu if self.laminar else self.alpha
 
     @property
     def laminar_nu(self) -> float:
         """nu for the viscous time-step limit; 0 when the viscosity is not laminar."""
-        return self.nu if self.viscosity == "laminar" else 0.0
+        return self.nu if self.laminar else 0.0
+
+    @property
+    def laminar(self) -> bool:
+        """Laminar viscosity (eqs. 31-32), alone or with the SPS stress."""
+        return self.viscosity in ("laminar", "laminar-sps")
+
+    @property
+    def sps(self) -> bool:
+        """Sub-particle-scale turbulence (eqs. 33-35): a stress from each particle's strain rate."""
+        return self.viscosity == "laminar-sps"
 
     @property
     def body_particles_carry_pressure(self) -> bool:
         """DBC body particles take the fluid pressure at the wall (skin pressures); the repulsive
         boundary's do not."""
         return self.body_boundary == "dbc"
+
+    @property
+    def courant(self) -> float:
+        """The CFL number in use: the scene's, or the integrator's default."""
+        return self.cfl if self.cfl is not None else INTEGRATOR_CFL[self.integrator]
 
     @property
     def force_evaluations(self) -> int:

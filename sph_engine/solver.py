@@ -18,7 +18,8 @@ from .integrator import (EULER, LEAPFROG, VERLET, VERLET_EULER, State, corrector
                          predictor, pressure_pass, single_update, step_limits, time_step)
 from .bodies import body_wrench, place_body
 from .diagnostics import surface_near
-from .interaction import (P_ALPHA_K, P_INV_H, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
+from . import sps
+from .interaction import (P_ALPHA_K, P_INV_H, P_SPS_BLIN, P_SPS_SMAG2, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
                           make_interaction, make_prm)
 from .kinds import FLUID, kind_name
 from .neighbours import (Grid, cell_index, counting_sort, gather, gather_rows, make_grid,
@@ -63,6 +64,9 @@ class Work(NamedTuple):
     kind_tmp: np.ndarray
     pid_tmp: np.ndarray
     normals: np.ndarray  # (dim, N) world normals of body particles if there are bodies, else (dim, 0)
+    gradv: np.ndarray    # SPS: velocity-gradient sums (3 or 6, N), else (3 or 6, 0) (sps.py)
+    tau: np.ndarray      # SPS: stress tau / rho^2 (3 or 6, N) of the last evaluation, else 0 wide
+    tau_tmp: np.ndarray  # its sort scratch
 
 
 @dataclass
@@ -140,14 +144,18 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         perm=np.empty(n, np.int64), cell_start=np.zeros(grid.ncells + 1, np.int64),
         cell_fluid=np.zeros(grid.ncells, np.int8),
         mass_tmp=np.empty(n), kind_tmp=np.empty(n, np.int8), pid_tmp=np.empty(n, np.int32),
-        normals=np.zeros((dim, n if bodies else 0)))
+        normals=np.zeros((dim, n if bodies else 0)),
+        gradv=np.zeros((sps.components(dim), n if opts.sps else 0)),
+        tau=np.zeros((sps.components(dim), n if opts.sps else 0)),
+        tau_tmp=np.zeros((sps.components(dim), n if opts.sps else 0)))
     if bool(bodies) != (opts.body_boundary != "none"):
         raise ValueError(f"{len(bodies)} bodies but body_boundary = {opts.body_boundary!r}")
     visc = opts.viscosity_coefficient
     prm = make_prm(opts.h, kernels.normalisation(kid, dim, opts.h), support, opts.c0,
                    opts.rho0, opts.gamma, visc, opts.delta, opts.xsph, opts.gravity, opts.dp,
-                   opts.still_water_level, opts.water_depth)
-    dt_ac = opts.cfl * opts.h / opts.c0
+                   opts.still_water_level, opts.water_depth, opts.sps_smagorinsky,
+                   opts.sps_blin)
+    dt_ac = opts.courant * opts.h / opts.c0
     run = Run(p=p, opts=opts, grid=grid, lo=np.asarray(lo, float), hi=np.asarray(hi, float),
               work=work, prm=prm, gravity=np.asarray(opts.gravity, float),
               interact=make_interaction(scheme_of(opts)), b=tait_b(opts.rho0, opts.c0, opts.gamma),
@@ -190,6 +198,9 @@ def sort_by_cell(run: Run) -> None:
                       pid=w.pid_tmp)
     run.work = w._replace(pos_h=p.pos, vel_h=p.vel, rho_h=p.rho, mass_tmp=p.mass,
                           kind_tmp=p.kind, pid_tmp=p.pid)
+    if w.tau.size:  # the SPS stress of the last evaluation travels with its particle
+        gather_rows(w.tau, w.perm, w.tau_tmp)
+        run.work = run.work._replace(tau=w.tau_tmp, tau_tmp=w.tau)
     mark_fluid_cells(w.cell, run.p.kind, FLUID, w.cell_fluid)
     if run.history_tmp:
         (vh, rh), (vt, rt) = run.history, run.history_tmp
@@ -237,7 +248,7 @@ def filter_density(run: Run) -> None:
 
 
 def rates(w: Work) -> PairRates:
-    return PairRates(w.acc, w.drho, w.xsph, w.mu_max)
+    return PairRates(w.acc, w.drho, w.xsph, w.mu_max, w.gradv)
 
 
 def forces(run: Run, pos, vel, rho) -> float:
@@ -248,8 +259,11 @@ def forces(run: Run, pos, vel, rho) -> float:
         run.boundary_density(pos, rho, p.mass, p.kind, p.pid, w.normals, normal_pid, depth_pid,
                              w.cell_start, g.origin, 1.0 / g.cell, g.ncell, run.prm)
     rmax = pressure_pass(rho, o.rho0, run.b, o.gamma, w.p_rho2)
-    run.interact(PairFields(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.normals),
+    run.interact(PairFields(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.normals, w.tau),
                  CellList(w.cell, w.cell_start, w.cell_fluid, g.ncell), run.prm, rates(w))
+    if o.sps:  # the stress the next evaluation takes (eqs. 33-34, lagged one evaluation)
+        sps.sps_stress_pass(w.gradv, rho, p.kind, run.prm[P_SPS_SMAG2], run.prm[P_SPS_BLIN],
+                            w.tau)
     return o.c0 * (rmax / o.rho0) ** (0.5 * (o.gamma - 1.0))
 
 
@@ -274,7 +288,7 @@ def choose_dt(run: Run, c_max: float) -> float:
     the forced one; stops the run when it collapses."""
     o, p, w = run.opts, run.p, run.work
     a2, v2, mu = step_limits(w.acc, p.vel, p.kind, w.mu_max, run.gravity)
-    dt, run.dt_limit = time_step(o.h, o.cfl, c_max, a2, v2, mu, o.laminar_nu)
+    dt, run.dt_limit = time_step(o.h, o.courant, c_max, a2, v2, mu, o.laminar_nu)
     run.dt_cfl = dt
     if o.dt_fixed is not None:
         run.dt_limit = "fixed"

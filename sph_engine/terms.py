@@ -116,3 +116,20 @@ def repulsive_epsilon(z_rel, depth, u_perp, c0):
     if u_perp < 0.0:
         eu = min(20.0 * -u_perp / c0, 1.0)
     return ez + eu
+
+
+@njit(cache=True)
+def sps_stress(gxx, gyy, gzz, gxy, gxz, gyz, smag2, blin):
+    """Sub-particle-scale stress tau / rho, paper eqs. 33-34 (Dalrymple & Rogers 2006), from the
+    particle's velocity gradient: gaa = du_a/dx_a, gab = du_a/dx_b + du_b/dx_a (so the strain
+    rate S_ab = gab / 2 off the diagonal; 0 for the axes a 2D run lacks):
+
+        |S| = sqrt(2 S_ab S_ab),  nu_t = (C_s dp)^2 |S|   (Smagorinsky)
+        tau_ab / rho = 2 nu_t S_ab - (2/3) nu_t S_kk delta_ab - (2/3) C_I dp^2 |S|^2 delta_ab
+
+    smag2 = (C_s dp)^2, blin = (2/3) C_I dp^2. Returns (xx, xy, xz, yy, yz, zz)."""
+    s2 = 2.0 * (gxx * gxx + gyy * gyy + gzz * gzz) + gxy * gxy + gxz * gxz + gyz * gyz
+    nut = smag2 * math.sqrt(s2)
+    iso = -(2.0 / 3.0) * nut * (gxx + gyy + gzz) - blin * s2
+    return (2.0 * nut * gxx + iso, nut * gxy, nut * gxz, 2.0 * nut * gyy + iso, nut * gyz,
+            2.0 * nut * gzz + iso)

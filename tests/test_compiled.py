@@ -50,6 +50,8 @@ TERM_INPUTS = {
                                   u(r, 10, 60), u(r, 0, 2)),
     # z above and below still water, deeper than the depth, approaching and receding
     "repulsive_epsilon": lambda r: (u(r, -2, 0.5), u(r, 0.5, 1.5), s(r, 2), u(r, 10, 60)),
+    # velocity gradients of a splash (1/s), (C_s dp)^2 and (2/3) C_I dp^2 at dp = 0.02 m
+    "sps_stress": lambda r: tuple(s(r, 20) for _ in range(6)) + (5.8e-6, 1.8e-6),
 }
 
 
@@ -113,7 +115,8 @@ needs_two = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2,
 @needs_two
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("extra", [{}, {"viscosity": "laminar", "xsph": 0.5,
-                                        "continuity": "volume", "density_diffusion": "molteni"}])
+                                        "continuity": "volume", "density_diffusion": "molteni"},
+                                   {"viscosity": "laminar-sps"}])
 def test_parallel_interaction_equals_serial_bit_for_bit(dim, extra):
     """prange hands each thread a block of particles i; particle i's sums run over its
     neighbours in the same order on any thread, so acc, drho, xsph and mu_max must be the same
@@ -123,9 +126,15 @@ def test_parallel_interaction_equals_serial_bit_for_bit(dim, extra):
     sort_by_cell(run)
     w = run.work
 
+    fluid = run.p.kind == 0
+    tau0 = np.random.default_rng(2).normal(0.0, 1e-3, w.tau.shape)  # SPS stress in
+    if tau0.size:
+        tau0 *= fluid
+
     def rates():
+        w.tau[:] = tau0  # the pass after the loop overwrites it: each call starts the same
         forces(run, run.p.pos, run.p.vel, run.p.rho)
-        return [a.copy() for a in (w.acc, w.drho, w.xsph, w.mu_max)]
+        return [a.copy() for a in (w.acc, w.drho, w.xsph, w.mu_max, w.gradv, w.tau)]
 
     one, two = with_threads(1, rates), with_threads(2, rates)
     assert np.abs(one[0]).max() > 0 and np.abs(one[1]).max() > 0

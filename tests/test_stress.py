@@ -112,7 +112,7 @@ def free_fall_checks(row, name, t_end, accel):
     from rest: vz = accel t with t = t_end up to one step (advance stops at the first step
     past t_end; dt <= cfl h / c0), and z - z0 = vz^2 / (2 accel) whatever t is."""
     s = scene_of(name)
-    dt_max = s.sph.cfl * s.sph.h_factor * s.sph.dp / s.sph.c0
+    dt_max = s.sph.courant * s.sph.h_factor * s.sph.dp / s.sph.c0
     z0 = body_of(name).z0
     lo, hi = sorted((accel * t_end, accel * (t_end + dt_max)))
     assert lo - ROUND <= row["body_vz"] <= hi + ROUND, row
@@ -148,7 +148,7 @@ def test_dt_above_cfl_is_stopped_naming_the_forced_step():
     before the end (100 steps), and the diagnostic blames sph.dt_fixed with the right ratio."""
     row = outcome("dt-above-cfl")
     s = scene_of("dt-above-cfl")
-    acoustic = s.sph.cfl * s.sph.h_factor * s.sph.dp / s.sph.c0
+    acoustic = s.sph.courant * s.sph.h_factor * s.sph.dp / s.sph.c0
     assert row["steps"] < round(CASES["dt-above-cfl"][1] / 2e-3)
     m = re.search(r"Likely cause: .* First suspect: the forced time step sph\.dt_fixed = "
                   r"2\.000e-03 s is ([\d.]+)x the CFL limit ([\d.e+-]+) s", row["detail"])

@@ -229,6 +229,8 @@ def fluid_state(run) -> tuple:
         arrays[f"wrench{i}"] = w
     for name, a in zip(_HISTORY, run.history):  # Verlet / leap-frog: v and rho of n-1 (n-1/2)
         arrays[name] = a
+    if run.work.tau.size:  # SPS: the stress the next evaluation takes
+        arrays["sps_tau"] = run.work.tau
     return arrays, {k: getattr(run, k) for k in _RUN_CLOCKS}
 
 
@@ -255,6 +257,12 @@ def restore_fluid(run, arrays: dict, info: dict, where: str = "checkpoint") -> N
             raise CheckpointError(f"{where}: no {run.opts.integrator} history (v, rho of the step "
                                   f"before) of this scene's shape: saved by another integrator?")
         run.history = tuple(np.ascontiguousarray(a, float) for a in saved)
+    if run.work.tau.size:
+        tau = arrays.get("sps_tau")
+        if tau is None or tau.shape != run.work.tau.shape:
+            raise CheckpointError(f"{where}: no SPS stress of this scene's shape: saved by a run "
+                                  f"without sph.viscosity = 'laminar-sps'?")
+        run.work.tau[:] = tau
     for k in _RUN_CLOCKS:
         setattr(run, k, type(getattr(run, k))(info[k]))
     for b in run.bodies:  # links whose pose is a function of time (wave makers)

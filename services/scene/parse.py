@@ -35,10 +35,11 @@ _SPH_KEYS = {
     "dt_min": (float, None), "dt_fixed": (float, None),
     "density_filter": (str, tuple(FILTERS)), "filter_every": (int, None),
     "integrator": (str, tuple(INTEGRATORS)), "verlet_every": (int, None),
+    "sps_smagorinsky": (float, None), "sps_blin": (float, None),
 }
 _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
              "end", "output_every", "nu"}
-_NON_NEGATIVE = {"delta", "alpha", "xsph"}
+_NON_NEGATIVE = {"delta", "alpha", "xsph", "sps_smagorinsky", "sps_blin"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
              "domain_top", "body", "rotor", "probes", "checkpoint", "waves", "controller", "airframe"}
 

@@ -9,7 +9,8 @@ import importlib
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-CASE_MODULES = ("fluid", "bodies", "entry", "probes", "waves", "rotor", "flight", "filters")
+CASE_MODULES = ("fluid", "bodies", "entry", "probes", "waves", "rotor", "flight", "filters",
+                "integrators")
 
 
 @dataclass(frozen=True)

@@ -64,7 +64,7 @@ def wave_run(dp, quiet=False, overrides=None):
 
 def _every(scene):
     """Gauge samples about 60 per period (steps from the acoustic time step)."""
-    dt = scene.sph.cfl * scene.sph.h / scene.sph.c0
+    dt = scene.sph.courant * scene.sph.h / scene.sph.c0
     return max(1, int(scene.waves.wave.period / 60 / dt))
 
 
