@@ -36,7 +36,8 @@ N_PRM = 19
 class PairFields(NamedTuple):
     """What the pair loop reads, at the state it is evaluated at: pos, vel (dim, N), rho, mass,
     kind, P/rho^2 (N,), the body particles' world normals (dim, N or 0), and the SPS stress
-    tau/rho^2 (3 or 6, N; (3 or 6, 0) without SPS)."""
+    tau/rho^2 (3 or 6, N; (3 or 6, 0) without SPS), and the kernel correction L_i (dim*dim, N,
+    row-major; (dim*dim, 0) without one: corrections.py)."""
     pos: np.ndarray
     vel: np.ndarray
     rho: np.ndarray
@@ -45,6 +46,7 @@ class PairFields(NamedTuple):
     p_rho2: np.ndarray
     normals: np.ndarray
     tau: np.ndarray
+    corr: np.ndarray
 
 
 class CellList(NamedTuple):
@@ -79,6 +81,7 @@ class Scheme(NamedTuple):
     body_bc: int = -1
     reach: int = 1      # cells per kernel support: neighbours lie within +-reach cells
     mdbc: bool = False  # boundary densities set from ghost nodes (mdbc.py), not by continuity
+    correction: int = 0  # kernel correction L_i on every gradient: 0 none, 1 Shepard, 2 gradient
 
 
 def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, gravity,
@@ -121,6 +124,8 @@ def make_interaction(scheme: Scheme):
     DIFF = scheme.diffusion
     LAMINAR = scheme.viscosity >= 1
     SPS = scheme.viscosity == 2
+    KGC = scheme.correction != 0
+    SHEPARD = scheme.correction == 1
     XSPH = scheme.xsph
     ALL_PAIRS = scheme.neighbours == 1
     BODIES = scheme.body_bc >= 0
@@ -136,7 +141,7 @@ def make_interaction(scheme: Scheme):
     # arrays reached through a (named) tuple argument (numba issues #5872 and #7135, still
     # so in 0.68: drho and mu_max stayed zero here), so the named tuples stop at `interact`.
     @njit(parallel=True, cache=True)
-    def pair_loop(pos, vel, rho, mass, kind, p_rho2, normals, tau, cell, cell_start, cell_fluid,
+    def pair_loop(pos, vel, rho, mass, kind, p_rho2, normals, tau, corr, cell, cell_start, cell_fluid,
                   ncell, prm, acc, drho, xsph, mu_max, gradv):
         n = rho.size
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
@@ -173,6 +178,16 @@ def make_interaction(scheme: Scheme):
                     tiyy, tiyz, tizz = tau[3, i], tau[4, i], tau[5, i]
             else:
                 tixx = tixy = tixz = tiyy = tiyz = tizz = 0.0
+            if KGC:  # L_i, row-major (identity for walls and bodies)
+                if DIM == 2:
+                    l00, l01, l10, l11 = corr[0, i], corr[1, i], corr[2, i], corr[3, i]
+                    l02 = l12 = l20 = l21 = l22 = 0.0
+                else:
+                    l00, l01, l02 = corr[0, i], corr[1, i], corr[2, i]
+                    l10, l11, l12 = corr[3, i], corr[4, i], corr[5, i]
+                    l20, l21, l22 = corr[6, i], corr[7, i], corr[8, i]
+            else:
+                l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
             # a wall or body particle takes nothing from other non-fluid particles: with no
             # fluid in its 3^dim cells (most wall particles, most of the time) its sums are 0
             # (and with mDBC a wall particle needs nothing from the loop at all)
@@ -235,17 +250,28 @@ def make_interaction(scheme: Scheme):
                         continue
                     w, f = kernel_wf(KERNEL, rr2, inv_h, alpha_k)
                     vdotx = u0 * r0 + u1 * r1 + u2 * r2_
-                    if EQ19:
-                        dr += continuity_volume(rho_i, m_j, rho_j, f * vdotx)
+                    # the kernel gradient is f q; q = x_ij, or L_i x_ij with a correction
+                    if KGC:
+                        q0 = l00 * r0 + l01 * r1 + l02 * r2_
+                        q1 = l10 * r0 + l11 * r1 + l12 * r2_
+                        q2 = l20 * r0 + l21 * r1 + l22 * r2_ if DIM == 3 else 0.0
+                        vdotg = u0 * q0 + u1 * q1 + u2 * q2
+                        fg = f * (r0 * q0 + r1 * q1 + r2_ * q2) / rr2  # x_ij . grad W / r2
                     else:
-                        dr += continuity_mass(m_j, f * vdotx)
+                        q0, q1, q2 = r0, r1, r2_
+                        vdotg = vdotx
+                        fg = f
+                    if EQ19:
+                        dr += continuity_volume(rho_i, m_j, rho_j, f * vdotg)
+                    else:
+                        dr += continuity_mass(m_j, f * vdotg)
                     if not (fluid_i or body_i):
                         continue  # walls only evolve their density
                     if DIFF != 0 and fluid_i and fluid_j:
                         drho_ji = rho_j - rho_i
                         if DIFF == 2:
                             drho_ji -= hydrostatic_drho(rc2_i, gx * r0 + gy * r1 + gz * r2_)
-                        dr += density_diffusion(delta_h_c0, drho_ji, m_j, rho_j, f, rr2, eta2)
+                        dr += density_diffusion(delta_h_c0, drho_ji, m_j, rho_j, fg, rr2, eta2)
                     cp = pressure_coefficient(m_j, pr_i, p_rho2[j])
                     if not LAMINAR:
                         pi_ij, mu = artificial_viscosity(visc, c0, h, vdotx, rr2, eta2,
@@ -253,38 +279,39 @@ def make_interaction(scheme: Scheme):
                         cp -= m_j * pi_ij
                         if mu < 0.0:
                             mu_i = max(mu_i, -mu)
-                    a0 += cp * f * r0
-                    a1 += cp * f * r1
-                    a2 += cp * f * r2_
+                    a0 += cp * f * q0
+                    a1 += cp * f * q1
+                    a2 += cp * f * q2
                     if LAMINAR:
-                        k = laminar_viscosity(visc, m_j, rho_i, rho_j, f, rr2, eta2)
+                        k = laminar_viscosity(visc, m_j, rho_i, rho_j, fg, rr2, eta2)
                         a0 += k * u0
                         a1 += k * u1
                         a2 += k * u2
                     if SPS:
                         if fluid_i:  # grad v_i = sum_j (m_j / rho_j) (v_j - v_i) grad_i W_ij
                             vf = -m_j / rho_j * f
-                            gxx += vf * u0 * r0
-                            gyy += vf * u1 * r1
-                            gxy += vf * (u0 * r1 + u1 * r0)
+                            gxx += vf * u0 * q0
+                            gyy += vf * u1 * q1
+                            gxy += vf * (u0 * q1 + u1 * q0)
                             if DIM == 3:
-                                gzz += vf * u2 * r2_
-                                gxz += vf * (u0 * r2_ + u2 * r0)
-                                gyz += vf * (u1 * r2_ + u2 * r1)
+                                gzz += vf * u2 * q2
+                                gxz += vf * (u0 * q2 + u2 * q0)
+                                gyz += vf * (u1 * q2 + u2 * q1)
                         # eq. 35: += m_j (tau_i / rho_i^2 + tau_j / rho_j^2) . grad_i W_ij
                         mf = m_j * f
                         if DIM == 2:
                             txx, txy, tyy = tixx + tau[0, j], tixy + tau[1, j], tiyy + tau[2, j]
-                            a0 += mf * (txx * r0 + txy * r1)
-                            a1 += mf * (txy * r0 + tyy * r1)
+                            a0 += mf * (txx * q0 + txy * q1)
+                            a1 += mf * (txy * q0 + tyy * q1)
                         else:
                             txx, txy, txz = tixx + tau[0, j], tixy + tau[1, j], tixz + tau[2, j]
                             tyy, tyz, tzz = tiyy + tau[3, j], tiyz + tau[4, j], tizz + tau[5, j]
-                            a0 += mf * (txx * r0 + txy * r1 + txz * r2_)
-                            a1 += mf * (txy * r0 + tyy * r1 + tyz * r2_)
-                            a2 += mf * (txz * r0 + tyz * r1 + tzz * r2_)
+                            a0 += mf * (txx * q0 + txy * q1 + txz * q2)
+                            a1 += mf * (txy * q0 + tyy * q1 + tyz * q2)
+                            a2 += mf * (txz * q0 + tyz * q1 + tzz * q2)
                     if XSPH and fluid_i and fluid_j:
-                        k = xsph_coefficient(eps, m_j, rho_i, rho_j, w)
+                        # Shepard-corrected kernel W / S_i (L_i = I / S_i), eq. 39
+                        k = xsph_coefficient(eps, m_j, rho_i, rho_j, w * l00 if SHEPARD else w)
                         s0 -= k * u0
                         s1 -= k * u1
                         s2 -= k * u2

@@ -14,7 +14,8 @@ DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
 VISCOSITY = {"artificial": 0, "laminar": 1, "laminar-sps": 2}  # eq. 30; 31-32; + SPS 33-35
 NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
 BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
-FILTERS = {"none": 0, "shepard": 1, "mls": 2}  # density filters every N steps, eqs. 43-46
+FILTERS = {"none": 0, "shepard": 1, "mls": 2}
+KERNEL_CORRECTIONS = {"none": 0, "shepard": 1, "gradient": 2}  # eq. 39; eqs. 40-42  # density filters every N steps, eqs. 43-46
 INTEGRATORS = {"symplectic": 0, "verlet": 1, "leapfrog": 2, "semi-implicit-euler": 3}
 # Each integrator's own default Courant number. Symplectic, Verlet and leap-frog are stable at
 # DualSPHysics's 0.2. Semi-implicit Euler advances the density from the velocities at n, so the
@@ -48,6 +49,7 @@ class SPHOptions:
     sps_smagorinsky: float = 0.12   # SPS turbulence (eqs. 33-35): Smagorinsky constant C_s ...
     sps_blin: float = 0.0066        # ... and C_I of the isotropic part; filter width dp
     xsph: float = 0.0               # XSPH epsilon, eq. 38; 0 = off
+    kernel_correction: str = "none"  # "none", "shepard" (eq. 39) or "gradient" (eqs. 40-42)
     density_filter: str = "none"    # "none", "shepard" (eqs. 43-44) or "mls" (eqs. 45-46)
     filter_every: int = 30          # steps between two filter passes
     integrator: str = "symplectic"  # paper section 2.6: symplectic (two force evaluations per

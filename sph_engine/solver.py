@@ -26,8 +26,9 @@ from .neighbours import (Grid, cell_index, counting_sort, gather, gather_rows, m
                          mark_fluid_cells)
 from .mdbc import make_boundary_density
 from .filters import make_density_filter
+from .corrections import make_kernel_correction
 from .wavemaker import damp_zone
-from .options import (BODY_BC, CONTINUITY, DIFFUSION, FILTERS, NEIGHBOURS, VISCOSITY,
+from .options import (BODY_BC, CONTINUITY, DIFFUSION, FILTERS, KERNEL_CORRECTIONS, NEIGHBOURS, VISCOSITY,
                       SPHOptions)
 from .particles import Particles
 
@@ -38,7 +39,8 @@ def scheme_of(opts: SPHOptions) -> Scheme:
                   diffusion=DIFFUSION[opts.density_diffusion],
                   viscosity=VISCOSITY[opts.viscosity], xsph=opts.xsph > 0.0,
                   neighbours=NEIGHBOURS[opts.neighbours], body_bc=BODY_BC[opts.body_boundary],
-                  reach=opts.reach, mdbc=opts.ghost_boundary)
+                  reach=opts.reach, mdbc=opts.ghost_boundary,
+                  correction=KERNEL_CORRECTIONS[opts.kernel_correction])
 
 
 class StabilityError(RuntimeError):
@@ -67,6 +69,7 @@ class Work(NamedTuple):
     gradv: np.ndarray    # SPS: velocity-gradient sums (3 or 6, N), else (3 or 6, 0) (sps.py)
     tau: np.ndarray      # SPS: stress tau / rho^2 (3 or 6, N) of the last evaluation, else 0 wide
     tau_tmp: np.ndarray  # its sort scratch
+    corr: np.ndarray     # kernel correction L_i (dim*dim, N) at the evaluated state, else 0 wide
 
 
 @dataclass
@@ -102,6 +105,7 @@ class Run:
     next_output: float = 0.0           # time of the next output (advance keeps it)
     damping: tuple = ()                # damping zone (x0, x1, sigma_max) (wavemaker.py), or ()
     density_filter: Callable = None    # Shepard / MLS pass every opts.filter_every steps, or None
+    kernel_correction: Callable = None # the L_i pass before each evaluation (corrections.py), or None
     history: tuple = ()       # Verlet: (v, rho) of step n-1; leap-frog: (v, rho) at n-1/2;
                               # (dim, 0), (0,) for semi-implicit Euler; () for symplectic
     history_tmp: tuple = ()   # their sort scratch
@@ -147,7 +151,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         normals=np.zeros((dim, n if bodies else 0)),
         gradv=np.zeros((sps.components(dim), n if opts.sps else 0)),
         tau=np.zeros((sps.components(dim), n if opts.sps else 0)),
-        tau_tmp=np.zeros((sps.components(dim), n if opts.sps else 0)))
+        tau_tmp=np.zeros((sps.components(dim), n if opts.sps else 0)),
+        corr=np.zeros((dim * dim, n if opts.kernel_correction != "none" else 0)))
     if bool(bodies) != (opts.body_boundary != "none"):
         raise ValueError(f"{len(bodies)} bodies but body_boundary = {opts.body_boundary!r}")
     visc = opts.viscosity_coefficient
@@ -169,7 +174,10 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
               if mdbc else (),
               damping=tuple(float(v) for v in damping),
               density_filter=make_density_filter(dim, kid, opts.reach, FILTERS[opts.density_filter])
-              if opts.density_filter != "none" else None)
+              if opts.density_filter != "none" else None,
+              kernel_correction=make_kernel_correction(dim, kid, opts.reach,
+                                                       opts.kernel_correction == "gradient")
+              if opts.kernel_correction != "none" else None)
     if opts.integrator != "symplectic":
         keep = opts.integrator in ("verlet", "leapfrog")
         run.history = ((p.vel.copy(), p.rho.copy()) if keep else
@@ -258,8 +266,11 @@ def forces(run: Run, pos, vel, rho) -> float:
         normal_pid, depth_pid = run.boundary_geometry
         run.boundary_density(pos, rho, p.mass, p.kind, p.pid, w.normals, normal_pid, depth_pid,
                              w.cell_start, g.origin, 1.0 / g.cell, g.ncell, run.prm)
+    if run.kernel_correction is not None:
+        run.kernel_correction(pos, rho, p.mass, p.kind, w.cell, w.cell_start, g.ncell,
+                              run.prm[P_INV_H], run.prm[P_ALPHA_K], run.prm[P_SUPPORT2], w.corr)
     rmax = pressure_pass(rho, o.rho0, run.b, o.gamma, w.p_rho2)
-    run.interact(PairFields(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.normals, w.tau),
+    run.interact(PairFields(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.normals, w.tau, w.corr),
                  CellList(w.cell, w.cell_start, w.cell_fluid, g.ncell), run.prm, rates(w))
     if o.sps:  # the stress the next evaluation takes (eqs. 33-34, lagged one evaluation)
         sps.sps_stress_pass(w.gradv, rho, p.kind, run.prm[P_SPS_SMAG2], run.prm[P_SPS_BLIN],

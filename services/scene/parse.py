@@ -12,7 +12,7 @@ from typing import Optional
 import numpy as np
 
 from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, FILTERS,
-                                INTEGRATORS, KERNELS, NEIGHBOURS, VISCOSITY, SPHOptions)
+                                INTEGRATORS, KERNEL_CORRECTIONS, KERNELS, NEIGHBOURS, VISCOSITY, SPHOptions)
 from sph_engine.particles import FILLS
 from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
 
@@ -36,6 +36,7 @@ _SPH_KEYS = {
     "density_filter": (str, tuple(FILTERS)), "filter_every": (int, None),
     "integrator": (str, tuple(INTEGRATORS)), "verlet_every": (int, None),
     "sps_smagorinsky": (float, None), "sps_blin": (float, None),
+    "kernel_correction": (str, tuple(KERNEL_CORRECTIONS)),
 }
 _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
              "end", "output_every", "nu"}
