@@ -65,3 +65,40 @@ def test_mark_fluid_cells_flags_only_cells_holding_fluid():
     out = np.full(5, 7, np.int8)
     mark_fluid_cells(np.array([0, 2, 2, 3, 4], np.int64), np.array([1, 0, 1, 2, 0], np.int8), 0, out)
     assert out.tolist() == [0, 0, 1, 0, 1]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_cell_list_sums_equal_an_independent_kd_tree_reference(dim):
+    """The pairs from scipy's KD-tree (a search sharing no code with the engine's), summed with
+    numpy: continuity drho_i = sum_j m_j v_ij . grad_i W_ij (walls included, fluid-or-fluid pairs
+    only, as the loop) and the pressure acceleration of fluid particles, against the pair loop
+    with every other term off. Same pairs, so agreement to round-off (the order of the sums
+    differs)."""
+    from scipy.spatial import cKDTree
+    from sph_engine import kernels
+    from sph_engine.eos import pressure_field
+    run = small_tank(dim, dp=0.1 if dim == 3 else 0.05, jitter=0.3, density_diffusion="none",
+                     alpha=0.0)
+    cell = rates(run)
+    p, o = run.p, run.opts
+    kid = o.kernel_id
+    support = kernels.support_factor(kid) * o.h
+    pairs = cKDTree(p.pos.T).query_pairs(support, output_type="ndarray")
+    i, j = np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]]  # both orders
+    fluid = p.kind == 0
+    keep = fluid[i] | fluid[j]
+    i, j = i[keep], j[keep]
+    x = p.pos[:, i] - p.pos[:, j]
+    r2 = (x * x).sum(0)
+    alpha = kernels.normalisation(kid, dim, o.h)
+    f = np.array([kernels.kernel_wf.py_func(kid, float(v), 1.0 / o.h, alpha)[1] for v in r2])
+    u = p.vel[:, i] - p.vel[:, j]
+    drho = np.bincount(i, p.mass[j] * f * (u * x).sum(0), minlength=p.n)
+    pr = pressure_field(p.rho, o.rho0, run.b, o.gamma) / p.rho ** 2
+    c = -p.mass[j] * (pr[i] + pr[j]) * f
+    on = fluid[i]  # walls only evolve their density
+    acc = np.stack([np.bincount(i[on], (c * x[d])[on], minlength=p.n) for d in range(dim)])
+    scale = np.abs(drho).max()
+    assert np.abs(cell[1] - drho).max() < 1e-11 * scale
+    assert np.abs(cell[0][:, fluid] - acc[:, fluid]).max() < 1e-11 * np.abs(acc).max()
+    assert len(pairs) > 5 * p.n  # a real neighbourhood (~15 neighbours each in 2D)
