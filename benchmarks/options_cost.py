@@ -6,7 +6,9 @@ against the defaults, interleaved (A B C ... A B C ...) so the machine's drift h
     python benchmarks/options_cost.py --json
 
 Each run: build, one warm-up step (JIT compile or cache load, not counted), then --steps
-steps from the same start. Per time step and per force evaluation: the one-evaluation
+steps from the same start. The figure per option is its fastest round: on a shared machine
+other work only ever adds time, and this one drifts by 1.5x within a minute; the medians and
+every round are printed too. Per time step and per force evaluation: the one-evaluation
 integrators do half the pair work of the symplectic default. An option that is off costs
 nothing: its code is not in the compiled loop.
 """
@@ -57,22 +59,27 @@ def main(argv=None) -> int:
             advance(run, 1e9, max_steps=args.steps)
             ns[name].append(1e9 * run.wall_s / (run.wall_steps * run.p.n))
             info[name] = (run.p.n, scene.sph.force_evaluations)
-    base = statistics.median(ns["defaults"])
+    base, base_med = min(ns["defaults"]), statistics.median(ns["defaults"])
     rows = [{"option": n, "particles": info[n][0], "force_evaluations": info[n][1],
-             "ns_per_particle_step": round(statistics.median(ns[n]), 1),
+             "ns_per_particle_step": round(min(ns[n]), 1),
+             "median_ns": round(statistics.median(ns[n]), 1),
              "all_ns": [round(v, 1) for v in ns[n]],
-             "cost_vs_defaults": round(statistics.median(ns[n]) / base - 1.0, 3)} for n in names]
+             "cost_vs_defaults": round(min(ns[n]) / base - 1.0, 3),
+             "median_cost_vs_defaults": round(statistics.median(ns[n]) / base_med - 1.0, 3)}
+            for n in names]
     out = {"scene": args.scene, "dp": args.dp, "steps": args.steps, "repeat": args.repeat,
            "threads": numba.get_num_threads(), "rows": rows}
     if args.json:
         print(json.dumps(out))
         return 0
     print(f"{args.scene} dp {args.dp}, {rows[0]['particles']:,} particles, {args.steps} steps x "
-          f"{args.repeat} interleaved rounds, {out['threads']} threads (median per option)")
-    print(f"{'option':>22} {'evals/step':>10} {'ns/p-step':>10} {'vs defaults':>12}  rounds")
+          f"{args.repeat} interleaved rounds, {out['threads']} threads (fastest round per option)")
+    print(f"{'option':>22} {'evals/step':>10} {'ns/p-step':>10} {'vs defaults':>12} "
+          f"{'(medians)':>10}  rounds")
     for r in rows:
         print(f"{r['option']:>22} {r['force_evaluations']:>10} {r['ns_per_particle_step']:>10} "
-              f"{100 * r['cost_vs_defaults']:>+11.1f}%  {r['all_ns']}")
+              f"{100 * r['cost_vs_defaults']:>+11.1f}% {100 * r['median_cost_vs_defaults']:>+9.1f}%"
+              f"  {r['all_ns']}")
     return 0
 
 

@@ -2,7 +2,10 @@
 the pair loop applies to every kernel gradient of particle i's sums, grad~_i W_ij = L_i grad_i W_ij:
 
     shepard  (eq. 39):      L_i = I / S_i,  S_i = sum_j (m_j / rho_j) W_ij (i included): the
-                            kernel normalised to a partition of unity, W~_ij = W_ij / S_i
+                            kernel normalised to a partition of unity, W~_ij = W_ij / S_i, and
+                            its gradient taken as grad W_ij / S_i (the zeroth-order correction
+                            of the gradient too; the exact gradient of W / S_i would add
+                            -W grad S_i / S_i^2). At a free surface S_i ~ 1/2: gradients double
     gradient (eqs. 40-42):  L_i = M_i^-1,   M_i = sum_j (m_j / rho_j) grad_i W_ij (x) (x_j - x_i):
                             the SPH gradient of any linear field is then exact, also where the
                             support is cut by a free surface

@@ -138,7 +138,7 @@ VERLET, VERLET_EULER, LEAPFROG, EULER = 0, 1, 2, 3
 
 @njit(parallel=True, cache=True)
 def single_update(mode, pos, vel, rho, vel_hist, rho_hist, acc, drho, xsph, kind, gravity, rho0,
-                  dt, kick):
+                  dt, kick, ghost_boundary):
     """n -> n+1 from the rates at n (acc without gravity, drho, XSPH), in place, per `mode`:
 
     VERLET (eq. 53):        v+ = v- + 2 dt a,  x+ = x + dt v + dt^2 a / 2,  rho+ = rho- + 2 dt D
@@ -153,7 +153,9 @@ def single_update(mode, pos, vel, rho, vel_hist, rho_hist, acc, drho, xsph, kind
 
     Variable dt enters Verlet as in DualSPHysics (2 dt, not dt_prev + dt). XSPH adds its
     correction to the velocity that moves the particle. Walls (DBC) and bodies keep position and
-    velocity; their density follows the same update, clamped at rho0 from below."""
+    velocity; their density follows the same update, clamped at rho0 from below, except with
+    ghost_boundary (mDBC: the ghost pass sets it before every evaluation), when it is left as
+    that pass wrote it."""
     dim, n = pos.shape
     use_xsph = xsph.shape[1] == n
     half_dt2 = 0.5 * dt * dt
@@ -178,6 +180,10 @@ def single_update(mode, pos, vel, rho, vel_hist, rho_hist, acc, drho, xsph, kind
                     pos[d, i] += dt * (v1 + s)
                 vel[d, i] = v1
         r0 = rho[i]
+        if ghost_boundary and not fluid:
+            if rho_hist.size:
+                rho_hist[i] = r0
+            continue
         if mode == VERLET:
             r = rho_hist[i] + 2.0 * dt * drho[i]
             rho_hist[i] = r0

@@ -14,7 +14,7 @@ DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
 VISCOSITY = {"artificial": 0, "laminar": 1, "laminar-sps": 2}  # eq. 30; 31-32; + SPS 33-35
 NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
 BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
-FILTERS = {"none": 0, "shepard": 1, "mls": 2}
+FILTERS = {"none": 0, "shepard": 1, "mls": 2}  # density filters every N steps, eqs. 43-46
 KERNEL_CORRECTIONS = {"none": 0, "shepard": 1, "gradient": 2}  # eq. 39; eqs. 40-42  # density filters every N steps, eqs. 43-46
 INTEGRATORS = {"symplectic": 0, "verlet": 1, "leapfrog": 2, "semi-implicit-euler": 3}
 # Each integrator's own default Courant number. Symplectic, Verlet and leap-frog are stable at
@@ -43,7 +43,8 @@ class SPHOptions:
     continuity: str = "mass"        # "mass" (eq. 17) or "volume" (eq. 19)
     density_diffusion: str = "fourtakas"  # "none", "molteni", "fourtakas"
     delta: float = 0.1              # delta-SPH coefficient
-    viscosity: str = "artificial"   # "artificial" (eq. 30) or "laminar" (eqs. 31-32)
+    viscosity: str = "artificial"   # "artificial" (eq. 30), "laminar" (eqs. 31-32) or
+                                    # "laminar-sps" (laminar + SPS stress, eqs. 33-35)
     alpha: float = 0.01             # Monaghan artificial viscosity coefficient
     nu: float = 1.0e-6              # kinematic viscosity for "laminar" [m^2/s]
     sps_smagorinsky: float = 0.12   # SPS turbulence (eqs. 33-35): Smagorinsky constant C_s ...

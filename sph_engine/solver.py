@@ -286,9 +286,9 @@ def begin_step(run: Run) -> None:
         observe_surface(run)
     o = run.opts
     if run.density_filter is not None and run.step > 0 and run.step % o.filter_every == 0:
-        before = run.p.rho.copy() if run.history else None
+        before = run.p.rho.copy() if run.history_tmp else None  # Verlet, leap-frog
         filter_density(run)
-        if before is not None and run.history[1].size:
+        if before is not None:
             # the stored density (n-1 or n-1/2) moves with the filtered one: the scheme's rate
             # D = (rho - rho_hist) / dt stays what it was
             run.history[1][:] += run.p.rho - before
@@ -361,7 +361,7 @@ def step_single(run: Run) -> float:
     else:
         mode = EULER
     single_update(mode, p.pos, p.vel, p.rho, *run.history, w.acc, w.drho, w.xsph, p.kind,
-                  run.gravity, o.rho0, dt, kick)
+                  run.gravity, o.rho0, dt, kick, o.ghost_boundary)
     end_step(run, dt)
     return dt
 

@@ -4,7 +4,7 @@ while it evaluates the forces; this pass turns it into the stress tau / rho^2 th
 evaluation's momentum equation takes, sum_j m_j (tau_i / rho_i^2 + tau_j / rho_j^2) . grad_i W_ij
 (eq. 35). The stress lags the velocity by one force evaluation, as in DualSPHysics: it saves a
 second neighbour pass. Components per particle: 2D (xx, xy, yy), 3D (xx, xy, xz, yy, yz, zz),
-the same order for the gradient sums. A scene without SPS never calls this module.
+the same order for the gradient sums. A scene without SPS never runs these passes.
 """
 from numba import njit, prange
 

@@ -42,8 +42,9 @@ def corrected(run):
 @pytest.mark.parametrize("jitter", [0.0, 0.4])
 def test_gradient_correction_makes_the_divergence_of_a_linear_field_exact(dim, jitter):
     """v = A x, rho uniform: continuity drho_i = -rho div v = -rho tr(A) exactly wherever L_i
-    is M_i^-1 (every particle here, the corners and edges of the free surface too); the plain
-    kernel misses half its support at the surface."""
+    is M_i^-1 (over 97 % of the particles here, the edges of the free surface included; the
+    rest, at corners, fall back to L = I); the plain kernel misses half its support at the
+    surface."""
     a = np.array([[0.3, -0.2, 0.1], [0.5, 0.7, -0.4], [0.2, 0.1, -0.6]])[:dim, :dim]
     dp = 0.05 if dim == 2 else 0.1
     plain = blob(dim, dp, linear(a), jitter)
@@ -106,10 +107,39 @@ def test_a_particle_with_too_few_neighbours_is_left_uncorrected():
 
 
 def test_no_correction_means_no_pass_and_no_array():
-    """Off (the default), no L array exists and no correction pass runs (the loop's KGC
-    branches are compile-time constants: the scheme without them is the one before)."""
+    """Off (the default), no L array exists, no correction pass runs and the loop is compiled
+    for the scheme without it (correction = 0)."""
     run = blob(2, 0.05, lambda x: 0.1 * np.ones_like(x) + 0.2 * x, 0.3)
     assert run.work.corr.shape == (4, 0) and run.kernel_correction is None
+    assert solver.scheme_of(run.opts).correction == 0
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_every_sps_component_of_a_general_linear_field(dim):
+    """u = A x with a full A, gradient-corrected: every stored gradient component (2D xx, xy, yy;
+    3D xx, xy, xz, yy, yz, zz with the off-diagonal ones du_a/dx_b + du_b/dx_a) is that of A,
+    and the stress is sps_stress of it over rho, slot by slot."""
+    from sph_engine.terms import sps_stress
+    a = np.array([[0.3, -0.2, 0.1], [0.5, 0.7, -0.4], [0.2, 0.9, -0.6]])[:dim, :dim]
+    run = blob(dim, 0.05 if dim == 2 else 0.1, linear(a), 0.3, kernel_correction="gradient",
+               viscosity="laminar-sps", nu=1e-6)
+    ok = corrected(run)
+    sym = a + a.T
+    if dim == 2:
+        want = [a[0, 0], sym[0, 1], a[1, 1]]
+        g6 = (a[0, 0], a[1, 1], 0.0, sym[0, 1], 0.0, 0.0)
+        slots = (0, 1, 3)
+    else:
+        want = [a[0, 0], sym[0, 1], sym[0, 2], a[1, 1], sym[1, 2], a[2, 2]]
+        g6 = (a[0, 0], a[1, 1], a[2, 2], sym[0, 1], sym[0, 2], sym[1, 2])
+        slots = range(6)
+    for c, v in enumerate(want):
+        assert np.allclose(run.work.gradv[c, ok], v, rtol=1e-9, atol=1e-10), c
+    smag2, blin = (0.12 * run.opts.dp) ** 2, 2.0 / 3.0 * 0.0066 * run.opts.dp ** 2
+    tau = np.array(sps_stress(*g6, smag2, blin))[list(slots)]
+    # the stress pass ran after the loop on these gradients; it stores (tau / rho) / rho
+    got = run.work.tau[:, ok] * run.p.rho[ok]
+    assert np.allclose(got, tau[:, None], rtol=1e-7, atol=1e-12)
 
 
 @pytest.mark.parametrize("key, value, match", [

@@ -134,14 +134,17 @@ def test_the_history_follows_the_cell_sort(monkeypatch, integrator):
         assert np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("integrator", ["verlet", "leapfrog"])
-def test_a_checkpoint_carries_the_history(integrator):
+@pytest.mark.parametrize("integrator, extra", [("verlet", {}), ("leapfrog", {}),
+                                               ("symplectic", {"sph.viscosity": "laminar-sps"}),
+                                               ("verlet", {"sph.viscosity": "laminar-sps"})])
+def test_a_checkpoint_carries_the_history(integrator, extra):
     """Saved after 37 steps (Verlet's Euler steps at 0 and 40 on either side) and restored into a
-    fresh run of the same scene, the run continues bit for bit as if never stopped."""
+    fresh run of the same scene, the run continues bit for bit as if never stopped: the
+    integrator's history and the SPS stress (both permuted by every cell sort) travel along."""
     from services.assemble.checkpoint import fluid_state, restore_fluid
     from services.assemble.run import build_run
     from services.scene import load_scene
-    over = {"sph.dp": 0.1, "sph.integrator": integrator, "sph.verlet_every": 40}
+    over = {"sph.dp": 0.1, "sph.integrator": integrator, "sph.verlet_every": 40, **extra}
     ref = build_run(load_scene("dam-break-2d", over))
     solver.advance(ref, 10.0, max_steps=37)
     arrays, info = fluid_state(ref)
@@ -153,10 +156,15 @@ def test_a_checkpoint_carries_the_history(integrator):
     assert again.step == ref.step == 57
     for f in ("pos", "vel", "rho", "pid"):
         assert np.array_equal(getattr(again.p, f), getattr(ref.p, f)), f
+    if "sps" in str(extra):
+        assert np.abs(again.work.tau).max() > 0
+        with pytest.raises(Exception, match="SPS stress"):
+            restore_fluid(again, {k: v for k, v in arrays.items() if k != "sps_tau"}, dict(info))
+    if integrator != "symplectic":
+        with pytest.raises(Exception, match="history"):
+            restore_fluid(again, {k: v for k, v in arrays.items() if "hist" not in k}, dict(info))
     plain = build_run(load_scene("dam-break-2d", {"sph.dp": 0.1}))
-    with pytest.raises(Exception, match="history"):
-        restore_fluid(again, {k: v for k, v in arrays.items() if "hist" not in k}, dict(info))
-    assert not fluid_state(plain)[0].keys() & {"vel_hist", "rho_hist"}
+    assert not fluid_state(plain)[0].keys() & {"vel_hist", "rho_hist", "sps_tau"}
 
 
 @pytest.mark.parametrize("key, value, match", [
@@ -171,9 +179,9 @@ def test_bad_integrator_keys_are_named(key, value, match):
 
 
 def test_a_density_filter_moves_the_stored_density_with_the_filtered_one(monkeypatch):
-    """Verlet's rho+ = rho- + 2 dt D: filtering rho alone would leave rho- unfiltered and the
-    next step would undo half the filter; the stored density takes the same correction, so
-    rho - rho- (the rate the scheme carries) is what it was."""
+    """Verlet's rho+ = rho- + 2 dt D: filtering rho alone would leave rho- unfiltered, so the
+    next step would start from an unfiltered density again. The stored density takes the same
+    correction: rho - rho- (the rate the scheme carries) is what it was before the filter."""
     from services.assemble.run import build_run
     from services.scene import load_scene
     run = build_run(load_scene("dam-break-2d", {"sph.dp": 0.05, "sph.integrator": "verlet",
@@ -195,3 +203,22 @@ def test_a_density_filter_moves_the_stored_density_with_the_filtered_one(monkeyp
     (before, filtered), = seen
     assert np.abs(filtered - before).max() > 1e-3  # the filter did change the densities
     assert np.allclose(run.p.rho - run.history[1], gap0, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", [0, 1, 2, 3])
+def test_ghost_boundary_densities_are_left_as_the_ghost_pass_wrote_them(mode):
+    """With mDBC the boundary densities come from the ghost pass before each evaluation (drho =
+    0 for them): no scheme may step them, or leap-frog would reset them to its half-step copy."""
+    from sph_engine.integrator import single_update
+    n = 6
+    kind = np.array([0, 0, 1, 1, 2, 2], np.int8)  # fluid, wall, body
+    rho = np.array([1000.0, 1001.0, 1010.0, 1020.0, 1030.0, 1040.0])
+    rho_hist = np.full(n, 1000.0)
+    drho = np.array([5.0, -5.0, 0.0, 0.0, 0.0, 0.0])
+    pos, vel, acc = np.zeros((2, n)), np.zeros((2, n)), np.zeros((2, n))
+    single_update(mode, pos, vel, rho, np.zeros((2, n)), rho_hist, acc, drho, np.zeros((2, 0)),
+                  kind, np.zeros(2), 1000.0, 1e-3, 1e-3, True)
+    assert np.array_equal(rho[2:], [1010.0, 1020.0, 1030.0, 1040.0])
+    assert not np.array_equal(rho[:2], [1000.0, 1001.0])  # the fluid did move on
+    if mode != 3:
+        assert np.array_equal(rho_hist[2:], rho[2:])

@@ -46,10 +46,13 @@ def integrators(dps, quiet=False, overrides=None, plot=None) -> dict:
     base = {r["case"]: r for r in runs if r["integrator"] == "symplectic"}
     for r in runs:
         b = base[r["case"]]
-        r["cost_per_step"] = round(r["ns_per_particle_step"] / max(b["ns_per_particle_step"], 1e-9), 3)
+        if not (b["steps"] and r["steps"]):  # one of them stopped: no cost to compare
+            r["cost_per_step"] = r["cost_per_second"] = float("nan")
+            continue
+        r["cost_per_step"] = round(r["ns_per_particle_step"] / b["ns_per_particle_step"], 3)
         # per simulated second: steps x cost per step (the wall time without the compile)
         r["cost_per_second"] = round((r["wall_s"] - r["compile_s"])
-                                     / max(b["wall_s"] - b["compile_s"], 1e-9), 3)
+                                     / (b["wall_s"] - b["compile_s"]), 3)
     return {"runs": runs, "passed": all(r["passed"] for r in runs),
             "columns": (("case", "case", ">16s"), ("integrator", "scheme", ">19s"),
                         ("lead_at_T2", "lead T=2", "9.4f"),
