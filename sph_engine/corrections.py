@@ -22,6 +22,7 @@ from numba import njit, prange
 
 from .kernels import kernel_wf
 from .kinds import FLUID
+from .neighbours import row_span
 
 DET_MIN = 0.05    # det(M) / (tr(M) / dim)^dim below this: near singular, no correction
 FILL_MIN = 0.2    # tr(M) / dim below this (1 with a full support): too few neighbours
@@ -60,15 +61,14 @@ def write_inverse(m00, m01, m02, m11, m12, m22, dim, out, i):
 def make_kernel_correction(dim: int, kernel: int, reach: int, gradient: bool):
     """The correction pass for one (dimension, kernel, reach, method): compile-time constants."""
     DIM, KERNEL, R, GRADIENT = dim, kernel, reach, gradient
-    SPAN = 2 * R + 1
-    NROWS = SPAN ** (DIM - 1)
+    NROWS = (2 * R + 1) ** (DIM - 1)
 
     @njit(parallel=True, cache=True)
     def kernel_correction(pos, rho, mass, kind, cell, cell_start, ncell, inv_h, alpha_k,
                           support2, out):
         """L_i of every particle into out (dim*dim, N), row-major."""
         n = rho.size
-        nx, ny, nz = ncell[0], ncell[1], ncell[2]
+        nx, ny = ncell[0], ncell[1]
         w_self = kernel_wf(KERNEL, 0.0, inv_h, alpha_k)[0]
         for i in prange(n):
             if kind[i] != FLUID:
@@ -83,13 +83,7 @@ def make_kernel_correction(dim: int, kernel: int, reach: int, gradient: bool):
             c = cell[i]
             cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
             for r in range(NROWS):
-                yy = cy + r % SPAN - R
-                zz = cz + r // SPAN - R if DIM == 3 else cz
-                if yy < 0 or yy >= ny or zz < 0 or zz >= nz:
-                    continue
-                row = nx * (yy + ny * zz)
-                j0 = cell_start[row + max(cx - R, 0)]
-                j1 = cell_start[row + min(cx + R, nx - 1) + 1]
+                j0, j1 = row_span(cell_start, cx, cy, cz, r, ncell, R, DIM)
                 for j in range(j0, j1):
                     d0 = xi0 - pos[0, j]
                     d1 = xi1 - pos[1, j]

@@ -100,3 +100,17 @@ def gather(src, perm, dst):
     for k in prange(perm.size):
         dst[k] = src[perm[k]]
 
+
+
+@njit(inline="always", cache=True)
+def row_span(cell_start, cx, cy, cz, r, ncell, reach, dim):
+    """Particles [j0, j1) of row r of the (2 reach + 1)^(dim - 1) rows of cells around cell
+    (cx, cy, cz), each row 2 reach + 1 cells along x (clipped to the grid; empty off it)."""
+    span = 2 * reach + 1
+    yy = cy + r % span - reach
+    zz = cz + r // span - reach if dim == 3 else cz
+    if yy < 0 or yy >= ncell[1] or zz < 0 or zz >= ncell[2]:
+        return 0, 0
+    row = ncell[0] * (yy + ncell[1] * zz)
+    return (cell_start[row + max(cx - reach, 0)],
+            cell_start[row + min(cx + reach, ncell[0] - 1) + 1])
