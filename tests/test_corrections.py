@@ -88,7 +88,7 @@ def test_shepard_correction_is_one_over_the_kernel_sum():
             d = x[:, i] - x[:, j]
             r2 = float(d @ d)
             if r2 < support * support:
-                s += vol[j] * kernels.kernel_wf.py_func(kid, r2, 1.0 / o.h, alpha)[0]
+                s += vol[j] * kernel_py(kid, r2, 1.0 / o.h, alpha)[0]
         corr = run.work.corr[:, i]
         assert corr[0] * s == pytest.approx(1.0, rel=1e-12)
         assert corr[1] == corr[2] == 0.0 and corr[3] == corr[0]
@@ -149,3 +149,9 @@ def test_bad_correction_keys_are_named(key, value, match):
     from services.scene import SceneError, load_scene
     with pytest.raises(SceneError, match=f"{key}: .*{match}"):
         load_scene("dam-break-2d", {key: value})
+
+
+def kernel_py(*args):
+    """The kernel as Python (its source, also when the JIT is off: no py_func then)."""
+    from sph_engine import kernels
+    return getattr(kernels.kernel_wf, "py_func", kernels.kernel_wf)(*args)

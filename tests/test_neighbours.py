@@ -91,7 +91,7 @@ def test_cell_list_sums_equal_an_independent_kd_tree_reference(dim):
     x = p.pos[:, i] - p.pos[:, j]
     r2 = (x * x).sum(0)
     alpha = kernels.normalisation(kid, dim, o.h)
-    f = np.array([kernels.kernel_wf.py_func(kid, float(v), 1.0 / o.h, alpha)[1] for v in r2])
+    f = np.array([kernel_py(kid, float(v), 1.0 / o.h, alpha)[1] for v in r2])
     u = p.vel[:, i] - p.vel[:, j]
     drho = np.bincount(i, p.mass[j] * f * (u * x).sum(0), minlength=p.n)
     pr = pressure_field(p.rho, o.rho0, run.b, o.gamma) / p.rho ** 2
@@ -102,3 +102,9 @@ def test_cell_list_sums_equal_an_independent_kd_tree_reference(dim):
     assert np.abs(cell[1] - drho).max() < 1e-11 * scale
     assert np.abs(cell[0][:, fluid] - acc[:, fluid]).max() < 1e-11 * np.abs(acc).max()
     assert len(pairs) > 5 * p.n  # a real neighbourhood (~15 neighbours each in 2D)
+
+
+def kernel_py(*args):
+    """The kernel as Python (its source, also when the JIT is off: no py_func then)."""
+    from sph_engine import kernels
+    return getattr(kernels.kernel_wf, "py_func", kernels.kernel_wf)(*args)

@@ -88,7 +88,7 @@ def lattice_moment(run, idx, axis):
             r2 = float(d @ d)
             if r2 == 0.0 or r2 >= support * support:
                 continue
-            _, f = kernels.kernel_wf.py_func(kid, r2, 1.0 / o.h, alpha)
+            _, f = kernel_py(kid, r2, 1.0 / o.h, alpha)
             m += vol[j] * (-d[axis]) * f * d[axis]
         out.append(m)
     return np.array(out)
@@ -151,3 +151,9 @@ def test_bad_sps_keys_are_named(key, value, match):
     from services.scene import SceneError, load_scene
     with pytest.raises(SceneError, match=f"{key}: .*{match}"):
         load_scene("dam-break-2d", {key: value})
+
+
+def kernel_py(*args):
+    """The kernel as Python (its source, also when the JIT is off: no py_func then)."""
+    from sph_engine import kernels
+    return getattr(kernels.kernel_wf, "py_func", kernels.kernel_wf)(*args)
