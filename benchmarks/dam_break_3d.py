@@ -10,6 +10,7 @@ second and peak array memory per particle (tracemalloc: numpy buffers of the run
     python benchmarks/dam_break_3d.py --json
     python benchmarks/dam_break_3d.py --dp 0.02 --integrator symplectic verlet --repeat 2
                                                       # interleaved A B A B
+    python benchmarks/dam_break_3d.py --dp 0.02 --neighbours cell-list verlet-list --repeat 2
 
 Against PySPH: benchmarks/pysph_peer.py runs PySPH's dam_break_3d and this side by side
 (A B A B); a ratio to a stored figure would mean nothing on a machine whose speed drifts.
@@ -31,6 +32,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--integrator", nargs="+", default=["symplectic"],
                     help="sph.integrator values, run interleaved at each dp (A B A B)")
+    ap.add_argument("--neighbours", nargs="+", default=["cell-list"],
+                    help="sph.neighbours values, interleaved like the integrators")
     ap.add_argument("--repeat", type=int, default=1, help="rounds of the interleaved runs")
     args = ap.parse_args(argv)
     if args.cold:
@@ -41,10 +44,11 @@ def main(argv=None) -> int:
     from sph_engine.solver import advance
 
     rows = []
-    plan = [(dp, integ) for dp in sorted(args.dp, reverse=True) for _ in range(args.repeat)
-            for integ in args.integrator]
-    for dp, integ in plan:
-        scene = load_scene("dam-break-3d", {"sph.dp": dp, "sph.integrator": integ})
+    plan = [(dp, integ, nb) for dp in sorted(args.dp, reverse=True) for _ in range(args.repeat)
+            for integ in args.integrator for nb in args.neighbours]
+    for dp, integ, nb in plan:
+        scene = load_scene("dam-break-3d", {"sph.dp": dp, "sph.integrator": integ,
+                                            "sph.neighbours": nb})
         tracemalloc.start()
         run = build_run(scene)
         t0 = time.perf_counter()
@@ -56,7 +60,8 @@ def main(argv=None) -> int:
         tracemalloc.stop()
         n = run.p.n
         ps = n * run.wall_steps / run.wall_s
-        rows.append({"dp": dp, "integrator": integ,
+        rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
+                     "list_builds": run.nlist.builds if run.nlist is not None else None,
                      "force_evaluations_per_step": scene.sph.force_evaluations, "particles": n, "steps": run.wall_steps,
                      "wall_s": round(run.wall_s, 3), "first_step_s": round(first, 3),
                      "particle_steps_per_s": round(ps), "s_per_step": round(run.wall_s / run.wall_steps, 4),
@@ -70,10 +75,10 @@ def main(argv=None) -> int:
         return 0
     print(f"dam-break-3d, Wendland C2, h = 1.3 dp; {info['threads']} threads, "
           f"numba {info['numba']}, {'cold' if args.cold else 'warm'} JIT cache")
-    print(f"{'dp':>6} {'integrator':>19} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
+    print(f"{'dp':>6} {'integrator':>19} {'neighbours':>11} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
           f"{'p-steps/s':>11} {'ns/p-step':>9} {'B/particle':>10}")
     for r in rows:
-        print(f"{r['dp']:>6g} {r['integrator']:>19} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
+        print(f"{r['dp']:>6g} {r['integrator']:>19} {r['neighbours']:>11} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
               f"{r['first_step_s']:>10.2f} {r['particle_steps_per_s']:>11,} "
               f"{r['ns_per_particle_step']:>9} {r['peak_bytes_per_particle']:>10}")
     return 0

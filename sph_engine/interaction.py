@@ -51,11 +51,14 @@ class PairFields(NamedTuple):
 
 class CellList(NamedTuple):
     """The neighbour cells of particles sorted by cell: each particle's cell (N,), the first
-    particle of every cell (ncells + 1,), the cells holding fluid (ncells,), cells per axis (3,)."""
+    particle of every cell (ncells + 1,), the cells holding fluid (ncells,), cells per axis (3,);
+    with the Verlet list, each particle's neighbours index[start[i]:start[i+1]] (else empty)."""
     cell: np.ndarray
     cell_start: np.ndarray
     cell_fluid: np.ndarray
     ncell: np.ndarray
+    list_start: np.ndarray
+    list_index: np.ndarray
 
 
 class PairRates(NamedTuple):
@@ -77,7 +80,7 @@ class Scheme(NamedTuple):
     diffusion: int = 2
     viscosity: int = 0  # 0 artificial, 1 laminar, 2 laminar + SPS
     xsph: bool = False
-    neighbours: int = 0
+    neighbours: int = 0  # 0 cell list, 1 all pairs (reference), 2 Verlet list (neighbours.py)
     body_bc: int = -1
     reach: int = 1      # cells per kernel support: neighbours lie within +-reach cells
     mdbc: bool = False  # boundary densities set from ghost nodes (mdbc.py), not by continuity
@@ -128,21 +131,22 @@ def make_interaction(scheme: Scheme):
     SHEPARD = scheme.correction == 1
     XSPH = scheme.xsph
     ALL_PAIRS = scheme.neighbours == 1
+    LIST = scheme.neighbours == 2
     BODIES = scheme.body_bc >= 0
     MDBC = scheme.mdbc
     REPULSIVE = scheme.body_bc == 1
-    # index ranges per particle: one (all-pairs) or (2 reach + 1)^(dim-1) rows of 2 reach + 1
-    # cells (cell list; cells of side support / reach)
+    # index ranges per particle: one (all pairs, or the particle's Verlet list) or
+    # (2 reach + 1)^(dim-1) rows of 2 reach + 1 cells (cell list; cells of side support / reach)
     R = scheme.reach
     SPAN = 2 * R + 1
-    NRANGE = 1 if ALL_PAIRS else SPAN ** (DIM - 1)
+    NRANGE = 1 if ALL_PAIRS or LIST else SPAN ** (DIM - 1)
 
     # The compiled loop takes the arrays one by one: numba's parallel loops lose writes to
     # arrays reached through a (named) tuple argument (numba issues #5872 and #7135, still
     # so in 0.68: drho and mu_max stayed zero here), so the named tuples stop at `interact`.
     @njit(parallel=True, cache=True)
     def pair_loop(pos, vel, rho, mass, kind, p_rho2, normals, tau, corr, cell, cell_start, cell_fluid,
-                  ncell, prm, acc, drho, xsph, mu_max, gradv):
+                  ncell, list_start, list_index, prm, acc, drho, xsph, mu_max, gradv):
         n = rho.size
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
         support2, eta2, c0, rho0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0], prm[P_RHO0]
@@ -193,7 +197,7 @@ def make_interaction(scheme: Scheme):
             # (and with mDBC a wall particle needs nothing from the loop at all)
             if MDBC and ki == WALL:
                 skip = True
-            elif not (ALL_PAIRS or fluid_i) and not fluid_near(cell_fluid, cx, cy, cz, nx, ny,
+            elif not (ALL_PAIRS or LIST or fluid_i) and not fluid_near(cell_fluid, cx, cy, cz, nx, ny,
                                                                ncell[2], R):
                 skip = True
             else:
@@ -201,6 +205,8 @@ def make_interaction(scheme: Scheme):
             for r in range(0 if skip else NRANGE):
                 if ALL_PAIRS:
                     j0, j1 = 0, n
+                elif LIST:  # the list keeps only pairs with fluid, in ascending order
+                    j0, j1 = list_start[i], list_start[i + 1]
                 else:
                     yy = cy + r % SPAN - R
                     zz = cz + r // SPAN - R if DIM == 3 else cz
@@ -209,7 +215,8 @@ def make_interaction(scheme: Scheme):
                     row = nx * (yy + ny * zz)
                     j0 = cell_start[row + max(cx - R, 0)]
                     j1 = cell_start[row + min(cx + R, nx - 1) + 1]
-                for j in range(j0, j1):
+                for jj in range(j0, j1):
+                    j = list_index[jj] if LIST else jj
                     r0 = xi0 - pos[0, j]
                     r1 = xi1 - pos[1, j]
                     r2_ = xi2 - pos[2, j] if DIM == 3 else 0.0

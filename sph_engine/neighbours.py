@@ -114,3 +114,93 @@ def row_span(cell_start, cx, cy, cz, r, ncell, reach, dim):
     row = ncell[0] * (yy + ncell[1] * zz)
     return (cell_start[row + max(cx - reach, 0)],
             cell_start[row + min(cx + reach, ncell[0] - 1) + 1])
+
+
+# --- Verlet neighbour list with a skin ---------------------------------------------------------
+# Beside the cell list, each particle may keep the list of particles within support + skin of
+# it at the last build (compressed rows: the neighbours of i are index[start[i]:start[i+1]],
+# ascending, so sums run in the cell list's order). While no particle has moved more than half
+# the skin since the build, every pair now closer than the support is on the list: the lists
+# (and the particle order) are reused and neither the cell sort nor the candidate cells are
+# visited again. Only pairs the pair loop evaluates are kept: at least one fluid particle, and
+# none for a wall particle whose density comes from ghost nodes (mDBC).
+
+@njit(parallel=True, cache=True)
+def walk_neighbours(pos, kind, cell, cell_start, ncell, reach, radius2, fluid_kind, wall_kind,
+                    skip_walls, write, count, start, index):
+    """The particles within sqrt(radius2) of each i that its list keeps: their number into
+    count[i], and with `write` the particles themselves into index[start[i]:start[i+1]]
+    (the same walk twice: count, prefix sum, fill)."""
+    dim, n = pos.shape
+    nx, ny = ncell[0], ncell[1]
+    nrows = (2 * reach + 1) ** (dim - 1)
+    for i in prange(n):
+        k = start[i] if write else 0
+        fluid_i = kind[i] == fluid_kind
+        if not (skip_walls and kind[i] == wall_kind):
+            c = cell[i]
+            cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
+            for r in range(nrows):
+                j0, j1 = row_span(cell_start, cx, cy, cz, r, ncell, reach, dim)
+                for j in range(j0, j1):
+                    if j == i or not (fluid_i or kind[j] == fluid_kind):
+                        continue
+                    rr2 = 0.0
+                    for d in range(dim):
+                        x = pos[d, i] - pos[d, j]
+                        rr2 += x * x
+                    if rr2 < radius2:
+                        if write:
+                            index[k] = j
+                        k += 1
+        if not write:
+            count[i] = k
+
+
+@njit(parallel=True, cache=True)
+def max_displacement(pos, ref, vel):
+    """(max |x - x_ref|, max |v|) over all particles."""
+    dim, n = pos.shape
+    d2 = np.zeros(n)
+    v2 = np.zeros(n)
+    for i in prange(n):
+        a = 0.0
+        b = 0.0
+        for d in range(dim):
+            x = pos[d, i] - ref[d, i]
+            a += x * x
+            b += vel[d, i] * vel[d, i]
+        d2[i] = a
+        v2[i] = b
+    return np.sqrt(d2.max()), np.sqrt(v2.max())
+
+
+class NeighbourList:
+    """The lists of the last build, their capacity grown as needed, and the positions they
+    were built at (the reference of the displacement test)."""
+
+    def __init__(self, n: int, dim: int):
+        self.start = np.zeros(n + 1, np.int64)
+        self.count = np.zeros(n, np.int64)
+        self.index = np.empty(0, np.int32)  # sized by the first build
+        self.ref = np.zeros((dim, n))
+        self.builds = 0
+
+    def build(self, pos, kind, cell, cell_start, ncell, reach, radius, fluid_kind, wall_kind,
+              skip_walls) -> None:
+        """Lists of every particle within `radius` at `pos` (particles sorted by cell)."""
+        r2 = radius * radius
+        walk_neighbours(pos, kind, cell, cell_start, ncell, reach, r2, fluid_kind, wall_kind,
+                        skip_walls, False, self.count, self.start, self.index)
+        np.cumsum(self.count, out=self.start[1:])
+        total = int(self.start[-1])
+        if total > self.index.size:  # grow with headroom: a splash compresses little
+            self.index = np.empty(int(total * 1.2) + 1, np.int32)
+        walk_neighbours(pos, kind, cell, cell_start, ncell, reach, r2, fluid_kind, wall_kind,
+                        skip_walls, True, self.count, self.start, self.index)
+        self.ref[:] = pos
+        self.builds += 1
+
+    @property
+    def pairs(self) -> int:
+        return int(self.start[-1])

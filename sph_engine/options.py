@@ -4,6 +4,7 @@ scenes are parsed (and the body and rotor services run) without loading the engi
 Each table maps a scene name to the compile-time id the interaction loop closes over
 (interaction.Scheme), so a choice that is off is absent from the machine code.
 """
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -12,10 +13,10 @@ KERNELS = {"gaussian": GAUSSIAN, "quadratic": QUADRATIC, "cubic": CUBIC, "wendla
 CONTINUITY = {"mass": 0, "volume": 1}  # paper eq. 17, eq. 19
 DIFFUSION = {"none": 0, "molteni": 1, "fourtakas": 2}
 VISCOSITY = {"artificial": 0, "laminar": 1, "laminar-sps": 2}  # eq. 30; 31-32; + SPS 33-35
-NEIGHBOURS = {"cell-list": 0, "all-pairs": 1}
+NEIGHBOURS = {"cell-list": 0, "all-pairs": 1, "verlet-list": 2}
 BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
 FILTERS = {"none": 0, "shepard": 1, "mls": 2}  # density filters every N steps, eqs. 43-46
-KERNEL_CORRECTIONS = {"none": 0, "shepard": 1, "gradient": 2}  # eq. 39; eqs. 40-42  # density filters every N steps, eqs. 43-46
+KERNEL_CORRECTIONS = {"none": 0, "shepard": 1, "gradient": 2}  # eq. 39; eqs. 40-42
 INTEGRATORS = {"symplectic": 0, "verlet": 1, "leapfrog": 2, "semi-implicit-euler": 3}
 # Each integrator's own default Courant number. Symplectic, Verlet and leap-frog are stable at
 # DualSPHysics's 0.2. Semi-implicit Euler advances the density from the velocities at n, so the
@@ -57,7 +58,9 @@ class SPHOptions:
                                     # step), or one per step: verlet (eqs. 53-54), leapfrog
                                     # (eqs. 49-51), semi-implicit-euler (eq. 48)
     verlet_every: int = 40          # Verlet: a corrective Euler step every N steps (eq. 54)
-    neighbours: str = "cell-list"   # "cell-list" or "all-pairs" (reference)
+    neighbours: str = "cell-list"   # "cell-list", "verlet-list" (reused while no particle has
+                                    # moved half the skin) or "all-pairs" (reference)
+    neighbour_skin: float = 0.25    # Verlet list: skin beyond the support, in units of h
     reach: int = 2                  # cell-list cells per kernel support: cells of side
                                     # support / 2 cut the pairs tested by ~1/3 (2D) to 2/5 (3D)
     cfl: Optional[float] = None     # Courant number of the variable dt; default per integrator
@@ -121,3 +124,31 @@ class SPHOptions:
     @property
     def kernel_id(self) -> int:
         return KERNELS[self.kernel]
+
+    @property
+    def support(self) -> float:
+        """Kernel support radius [m]."""
+        return support_factor(self.kernel_id) * self.h
+
+    @property
+    def verlet_list(self) -> bool:
+        return self.neighbours == "verlet-list"
+
+    @property
+    def list_radius(self) -> float:
+        """Radius of the Verlet lists [m]: support + skin (the support without the list)."""
+        return self.support + (self.neighbour_skin * self.h if self.verlet_list else 0.0)
+
+    @property
+    def list_neighbours(self) -> int:
+        """Particles within the list radius of one inside the fluid (lattice at dp): what a
+        Verlet list holds per particle, at most (walls hold fewer)."""
+        r = self.list_radius / self.dp
+        return int(math.ceil(math.pi * r * r if self.dim == 2 else 4.0 / 3.0 * math.pi * r ** 3))
+
+    @property
+    def cell_side(self) -> float:
+        """Side of the neighbour cells [m]: the list radius / reach, so a cell walk finds every
+        particle within the support (and, with the Verlet list, every one within the skin of it
+        at the build: the cell passes stay right on the build's cells between two builds)."""
+        return self.list_radius / self.reach

@@ -21,9 +21,9 @@ from .diagnostics import surface_near
 from . import sps
 from .interaction import (P_ALPHA_K, P_INV_H, P_SPS_BLIN, P_SPS_SMAG2, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
                           make_interaction, make_prm)
-from .kinds import FLUID, kind_name
-from .neighbours import (Grid, cell_index, counting_sort, gather, gather_rows, make_grid,
-                         mark_fluid_cells)
+from .kinds import FLUID, WALL, kind_name
+from .neighbours import (Grid, NeighbourList, cell_index, counting_sort, gather, gather_rows,
+                         make_grid, mark_fluid_cells, max_displacement)
 from .mdbc import make_boundary_density
 from .filters import make_density_filter
 from .corrections import make_kernel_correction
@@ -109,6 +109,7 @@ class Run:
     history: tuple = ()       # Verlet: (v, rho) of step n-1; leap-frog: (v, rho) at n-1/2;
                               # (dim, 0), (0,) for semi-implicit Euler; () for symplectic
     history_tmp: tuple = ()   # their sort scratch
+    nlist: NeighbourList = None  # the Verlet list (neighbours.py), None with the cell list
 
 
 def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
@@ -139,7 +140,7 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         raise ValueError("boundary_method = 'mdbc' needs boundary_geometry (normals, depth)")
     kid = opts.kernel_id
     support = kernels.support_factor(kid)
-    grid = make_grid(lo, hi, support * opts.h / opts.reach)
+    grid = make_grid(lo, hi, opts.cell_side)
     work = Work(
         pos_h=np.empty_like(p.pos), vel_h=np.empty_like(p.vel), rho_h=np.empty(n),
         acc=np.zeros((dim, n)), drho=np.zeros(n),
@@ -178,6 +179,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
               kernel_correction=make_kernel_correction(dim, kid, opts.reach,
                                                        opts.kernel_correction == "gradient")
               if opts.kernel_correction != "none" else None)
+    if opts.verlet_list:
+        run.nlist = NeighbourList(n, dim)
     if opts.integrator != "symplectic":
         keep = opts.integrator in ("verlet", "leapfrog")
         run.history = ((p.vel.copy(), p.rho.copy()) if keep else
@@ -188,9 +191,43 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
     return run
 
 
+def list_is_stale(run: Run) -> bool:
+    """Must the Verlet list be rebuilt before this step? Yes once a particle may, by the end of
+    the step, have moved half the skin since the build: then two particles approaching each
+    other may have closed the whole skin. The step's own motion is bounded by max |v| times
+    the largest step the CFL condition allows (the forced step, if one is)."""
+    nl, o = run.nlist, run.opts
+    if nl.builds == 0:
+        return True
+    moved, speed = max_displacement(run.p.pos, nl.ref, run.p.vel)
+    dt = o.dt_fixed if o.dt_fixed is not None else 1.5 * o.courant * o.h / o.c0
+    return 2.0 * (moved + speed * dt) >= o.neighbour_skin * o.h
+
+
+def build_list(run: Run, pos=None) -> None:
+    """The Verlet lists at pos (default: the particles' positions) from the cells they are
+    sorted by."""
+    w, g, o = run.work, run.grid, run.opts
+    run.nlist.build(run.p.pos if pos is None else pos, run.p.kind, w.cell, w.cell_start, g.ncell,
+                    o.reach, o.list_radius, FLUID, WALL, o.ghost_boundary)
+
+
+def restore_list(run: Run, ref) -> None:
+    """After a checkpoint restore: the cells and lists exactly as the build at positions `ref`
+    made them (the particles are still in that build's order), so the run goes on as if never
+    stopped."""
+    w, g = run.work, run.grid
+    cell_index(ref, g.origin, 1.0 / g.cell, g.ncell, w.cell)
+    counting_sort(w.cell, g.ncells, w.perm, w.cell_start)
+    if not np.array_equal(w.perm, np.arange(run.p.n)):
+        raise ValueError("the saved Verlet-list positions are not in the particles' cell order")
+    mark_fluid_cells(w.cell, run.p.kind, FLUID, w.cell_fluid)
+    build_list(run, ref)
+
+
 def sort_by_cell(run: Run) -> None:
-    """Re-sort every particle array by cell (counting sort); rebuild cell_start and the
-    cells that hold fluid."""
+    """Re-sort every particle array by cell (counting sort); rebuild cell_start, the cells that
+    hold fluid, and the Verlet list if the run keeps one."""
     p, w, g = run.p, run.work, run.grid
     cell_index(p.pos, g.origin, 1.0 / g.cell, g.ncell, w.cell_tmp)
     counting_sort(w.cell_tmp, g.ncells, w.perm, w.cell_start)
@@ -215,6 +252,8 @@ def sort_by_cell(run: Run) -> None:
         gather_rows(vh, w.perm, vt)
         gather(rh, w.perm, rt)
         run.history, run.history_tmp = run.history_tmp, run.history
+    if run.nlist is not None:
+        build_list(run)
 
 
 def place_bodies(run: Run) -> None:
@@ -259,6 +298,15 @@ def rates(w: Work) -> PairRates:
     return PairRates(w.acc, w.drho, w.xsph, w.mu_max, w.gradv)
 
 
+_NO_LIST = (np.zeros(1, np.int64), np.zeros(0, np.int32))
+
+
+def cell_list(run: Run) -> CellList:
+    w, nl = run.work, run.nlist
+    lists = (nl.start, nl.index) if nl is not None else _NO_LIST
+    return CellList(w.cell, w.cell_start, w.cell_fluid, run.grid.ncell, *lists)
+
+
 def forces(run: Run, pos, vel, rho) -> float:
     """EOS then the interaction loop at (pos, vel, rho); returns the max sound speed."""
     o, w, p, g = run.opts, run.work, run.p, run.grid
@@ -271,7 +319,7 @@ def forces(run: Run, pos, vel, rho) -> float:
                               run.prm[P_INV_H], run.prm[P_ALPHA_K], run.prm[P_SUPPORT2], w.corr)
     rmax = pressure_pass(rho, o.rho0, run.b, o.gamma, w.p_rho2)
     run.interact(PairFields(pos, vel, rho, p.mass, p.kind, w.p_rho2, w.normals, w.tau, w.corr),
-                 CellList(w.cell, w.cell_start, w.cell_fluid, g.ncell), run.prm, rates(w))
+                 cell_list(run), run.prm, rates(w))
     if o.sps:  # the stress the next evaluation takes (eqs. 33-34, lagged one evaluation)
         sps.sps_stress_pass(w.gradv, rho, p.kind, run.prm[P_SPS_SMAG2], run.prm[P_SPS_BLIN],
                             w.tau)
@@ -279,8 +327,10 @@ def forces(run: Run, pos, vel, rho) -> float:
 
 
 def begin_step(run: Run) -> None:
-    """What every scheme does first: sort by cell, bodies to their pose, the density filter."""
-    sort_by_cell(run)
+    """What every scheme does first: sort by cell (with the Verlet list only when it is stale),
+    bodies to their pose, the density filter."""
+    if run.nlist is None or list_is_stale(run):
+        sort_by_cell(run)
     if run.bodies:
         place_bodies(run)  # also rotates the normals into the new particle order
         observe_surface(run)

@@ -68,7 +68,7 @@ def test_mark_fluid_cells_flags_only_cells_holding_fluid():
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_cell_list_sums_equal_an_independent_kd_tree_reference(dim):
+def test_cell_list_sums_equal_an_independent_kd_tree_reference(dim, neighbours="cell-list"):
     """The pairs from scipy's KD-tree (a search sharing no code with the engine's), summed with
     numpy: continuity drho_i = sum_j m_j v_ij . grad_i W_ij (walls included, fluid-or-fluid pairs
     only, as the loop) and the pressure acceleration of fluid particles, against the pair loop
@@ -78,7 +78,7 @@ def test_cell_list_sums_equal_an_independent_kd_tree_reference(dim):
     from sph_engine import kernels
     from sph_engine.eos import pressure_field
     run = small_tank(dim, dp=0.1 if dim == 3 else 0.05, jitter=0.3, density_diffusion="none",
-                     alpha=0.0)
+                     alpha=0.0, neighbours=neighbours)
     cell = rates(run)
     p, o = run.p, run.opts
     kid = o.kernel_id

@@ -231,6 +231,8 @@ def fluid_state(run) -> tuple:
         arrays[name] = a
     if run.work.tau.size:  # SPS: the stress the next evaluation takes
         arrays["sps_tau"] = run.work.tau
+    if run.nlist is not None and run.nlist.builds:  # the Verlet list's build positions
+        arrays["list_ref"] = run.nlist.ref
     return arrays, {k: getattr(run, k) for k in _RUN_CLOCKS}
 
 
@@ -263,6 +265,16 @@ def restore_fluid(run, arrays: dict, info: dict, where: str = "checkpoint") -> N
             raise CheckpointError(f"{where}: no SPS stress of this scene's shape: saved by a run "
                                   f"without sph.viscosity = 'laminar-sps'?")
         run.work.tau[:] = tau
+    if run.nlist is not None and "list_ref" in arrays:
+        from sph_engine.solver import restore_list
+        ref = arrays["list_ref"]
+        if ref.shape != run.nlist.ref.shape:
+            raise CheckpointError(f"{where}: Verlet-list positions of shape {ref.shape}, the scene "
+                                  f"makes {run.nlist.ref.shape}")
+        try:
+            restore_list(run, np.ascontiguousarray(ref, float))
+        except ValueError as e:
+            raise CheckpointError(f"{where}: {e}") from None
     for k in _RUN_CLOCKS:
         setattr(run, k, type(getattr(run, k))(info[k]))
     for b in run.bodies:  # links whose pose is a function of time (wave makers)

@@ -286,7 +286,7 @@ class Scene:
     def cell_estimate(self) -> int:
         """Cells of the neighbour grid over the domain (they cost memory in sparse scenes)."""
         lo, hi = self.domain()
-        side = support_factor(self.sph.kernel_id) * self.sph.h / self.sph.reach
+        side = self.sph.cell_side
         return math.prod(math.ceil((b - a) / side) + 1 for a, b in zip(lo, hi))
 
 

@@ -36,11 +36,11 @@ _SPH_KEYS = {
     "density_filter": (str, tuple(FILTERS)), "filter_every": (int, None),
     "integrator": (str, tuple(INTEGRATORS)), "verlet_every": (int, None),
     "sps_smagorinsky": (float, None), "sps_blin": (float, None),
-    "kernel_correction": (str, tuple(KERNEL_CORRECTIONS)),
+    "kernel_correction": (str, tuple(KERNEL_CORRECTIONS)), "neighbour_skin": (float, None),
 }
 _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
              "end", "output_every", "nu"}
-_NON_NEGATIVE = {"delta", "alpha", "xsph", "sps_smagorinsky", "sps_blin"}
+_NON_NEGATIVE = {"delta", "alpha", "xsph", "sps_smagorinsky", "sps_blin", "neighbour_skin"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
              "domain_top", "body", "rotor", "probes", "checkpoint", "waves", "controller", "airframe"}
 
@@ -618,6 +618,8 @@ def available_memory() -> int:
 def check_memory(scene: Scene) -> None:
     n, cells = scene.particle_estimate(), scene.cell_estimate()
     need = n * BYTES_PER_PARTICLE[scene.dim] + cells * BYTES_PER_CELL
+    if scene.sph.verlet_list:  # int32 neighbour indices, at most this many per particle
+        need += n * 4 * scene.sph.list_neighbours
     have = available_memory()
     if need > 0.8 * have:
         raise SceneError(
