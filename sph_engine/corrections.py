@@ -28,11 +28,11 @@ DET_MIN = 0.05    # det(M) / (tr(M) / dim)^dim below this: near singular, no cor
 FILL_MIN = 0.2    # tr(M) / dim below this (1 with a full support): too few neighbours
 
 
-@njit(cache=True)
-def write_inverse(m00, m01, m02, m11, m12, m22, dim, out, i):
-    """Column i of out (dim*dim, N) = the inverse of the symmetric matrix M (entries m..; the
-    z ones ignored in 2D), row-major, by cofactors; the identity when M is near singular (see
-    DET_MIN, FILL_MIN). Returns whether it was inverted."""
+@njit(inline="always", cache=True)
+def sym_inverse(m00, m01, m02, m11, m12, m22, dim):
+    """(ok, i00, i01, i02, i11, i12, i22): the inverse of the symmetric matrix M (entries m..;
+    the z ones ignored and returned 0 in 2D) by cofactors; ok False, and zeros, when M is near
+    singular (see DET_MIN, FILL_MIN)."""
     if dim == 2:
         scale = 0.5 * (m00 + m11)
         det = m00 * m11 - m01 * m01
@@ -41,20 +41,32 @@ def write_inverse(m00, m01, m02, m11, m12, m22, dim, out, i):
         det = (m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02)
                + m02 * (m01 * m12 - m11 * m02))
     if scale < FILL_MIN or det <= DET_MIN * scale ** dim:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    inv = 1.0 / det
+    if dim == 2:
+        return True, m11 * inv, -m01 * inv, 0.0, m00 * inv, 0.0, 0.0
+    return (True, (m11 * m22 - m12 * m12) * inv, (m02 * m12 - m01 * m22) * inv,
+            (m01 * m12 - m02 * m11) * inv, (m00 * m22 - m02 * m02) * inv,
+            (m02 * m01 - m00 * m12) * inv, (m00 * m11 - m01 * m01) * inv)
+
+
+@njit(cache=True)
+def write_inverse(m00, m01, m02, m11, m12, m22, dim, out, i):
+    """Column i of out (dim*dim, N) = M^-1 (sym_inverse), row-major; the identity when M is near
+    singular. Returns whether it was inverted."""
+    ok, c00, c01, c02, c11, c12, c22 = sym_inverse(m00, m01, m02, m11, m12, m22, dim)
+    if not ok:
         for a in range(dim):
             for b in range(dim):
                 out[a * dim + b, i] = 1.0 if a == b else 0.0
         return False
-    inv = 1.0 / det
     if dim == 2:
-        out[0, i], out[1, i] = m11 * inv, -m01 * inv
-        out[2, i], out[3, i] = -m01 * inv, m00 * inv
+        out[0, i], out[1, i] = c00, c01
+        out[2, i], out[3, i] = c01, c11
         return True
-    c00, c01, c02 = m11 * m22 - m12 * m12, m02 * m12 - m01 * m22, m01 * m12 - m02 * m11
-    c11, c12, c22 = m00 * m22 - m02 * m02, m02 * m01 - m00 * m12, m00 * m11 - m01 * m01
-    out[0, i], out[1, i], out[2, i] = c00 * inv, c01 * inv, c02 * inv
-    out[3, i], out[4, i], out[5, i] = c01 * inv, c11 * inv, c12 * inv
-    out[6, i], out[7, i], out[8, i] = c02 * inv, c12 * inv, c22 * inv
+    out[0, i], out[1, i], out[2, i] = c00, c01, c02
+    out[3, i], out[4, i], out[5, i] = c01, c11, c12
+    out[6, i], out[7, i], out[8, i] = c02, c12, c22
     return True
 
 

@@ -64,12 +64,14 @@ class CellList(NamedTuple):
 class PairRates(NamedTuple):
     """What the pair loop writes: acc (dim, N) [m/s^2, without gravity], drho (N,), XSPH
     velocity correction (dim, N, or (dim, 0) when off), max viscous mu (N,) for the time step,
-    and with SPS each fluid particle's velocity-gradient sums (3 or 6, N; else (3 or 6, 0))."""
+    with SPS each fluid particle's velocity-gradient sums (3 or 6, N; else (3 or 6, 0)), and
+    with particle shifting its grad C, div r and M sums (shifting.rows(dim), N; else 0 wide)."""
     acc: np.ndarray
     drho: np.ndarray
     xsph: np.ndarray
     mu_max: np.ndarray
     gradv: np.ndarray
+    shift: np.ndarray
 
 
 class Scheme(NamedTuple):
@@ -85,6 +87,7 @@ class Scheme(NamedTuple):
     reach: int = 1      # cells per kernel support: neighbours lie within +-reach cells
     mdbc: bool = False  # boundary densities set from ghost nodes (mdbc.py), not by continuity
     correction: int = 0  # kernel correction L_i on every gradient: 0 none, 1 Shepard, 2 gradient
+    shifting: bool = False  # sum grad C, div r and M for particle shifting (shifting.py)
 
 
 def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, gravity,
@@ -130,6 +133,7 @@ def make_interaction(scheme: Scheme):
     KGC = scheme.correction != 0
     SHEPARD = scheme.correction == 1
     XSPH = scheme.xsph
+    SHIFT = scheme.shifting
     ALL_PAIRS = scheme.neighbours == 1
     LIST = scheme.neighbours == 2
     BODIES = scheme.body_bc >= 0
@@ -146,7 +150,7 @@ def make_interaction(scheme: Scheme):
     # so in 0.68: drho and mu_max stayed zero here), so the named tuples stop at `interact`.
     @njit(parallel=True, cache=True)
     def pair_loop(pos, vel, rho, mass, kind, p_rho2, normals, tau, corr, cell, cell_start, cell_fluid,
-                  ncell, list_start, list_index, prm, acc, drho, xsph, mu_max, gradv):
+                  ncell, list_start, list_index, prm, acc, drho, xsph, mu_max, gradv, shift):
         n = rho.size
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
         support2, eta2, c0, rho0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0], prm[P_RHO0]
@@ -173,6 +177,8 @@ def make_interaction(scheme: Scheme):
             s0 = s1 = s2 = 0.0
             mu_i = 0.0
             gxx = gyy = gzz = gxy = gxz = gyz = 0.0  # SPS: velocity-gradient sums
+            # shifting: grad C, div r, M (shifting.py)
+            sc0 = sc1 = sc2 = sdiv = sm00 = sm01 = sm02 = sm11 = sm12 = sm22 = 0.0
             if SPS:  # tau_i / rho_i^2 (zero rows for walls and bodies)
                 if DIM == 2:
                     tixx, tixy, tiyy = tau[0, i], tau[1, i], tau[2, i]
@@ -274,6 +280,19 @@ def make_interaction(scheme: Scheme):
                         dr += continuity_mass(m_j, f * vdotg)
                     if not (fluid_i or body_i):
                         continue  # walls only evolve their density
+                    if SHIFT and fluid_i:  # every neighbour kind fills the support
+                        vf = m_j / rho_j * f  # V_j grad_i W_ij = vf x_ij
+                        sc0 += vf * r0
+                        sc1 += vf * r1
+                        sdiv -= vf * rr2  # (x_j - x_i) . grad_i W_ij
+                        sm00 -= vf * r0 * r0
+                        sm01 -= vf * r0 * r1
+                        sm11 -= vf * r1 * r1
+                        if DIM == 3:
+                            sc2 += vf * r2_
+                            sm02 -= vf * r0 * r2_
+                            sm12 -= vf * r1 * r2_
+                            sm22 -= vf * r2_ * r2_
                     if DIFF != 0 and fluid_i and fluid_j:
                         drho_ji = rho_j - rho_i
                         if DIFF == 2:
@@ -334,6 +353,14 @@ def make_interaction(scheme: Scheme):
                 else:
                     gradv[0, i], gradv[1, i], gradv[2, i] = gxx, gxy, gxz
                     gradv[3, i], gradv[4, i], gradv[5, i] = gyy, gyz, gzz
+            if SHIFT:
+                shift[0, i], shift[1, i] = sc0, sc1
+                if DIM == 2:
+                    shift[2, i], shift[3, i], shift[4, i], shift[5, i] = sdiv, sm00, sm01, sm11
+                else:
+                    shift[2, i], shift[3, i] = sc2, sdiv
+                    shift[4, i], shift[5, i], shift[6, i] = sm00, sm01, sm02
+                    shift[7, i], shift[8, i], shift[9, i] = sm11, sm12, sm22
             if XSPH:
                 xsph[0, i] = s0
                 xsph[1, i] = s1

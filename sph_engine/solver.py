@@ -18,7 +18,7 @@ from .integrator import (EULER, LEAPFROG, VERLET, VERLET_EULER, State, corrector
                          predictor, pressure_pass, single_update, step_limits, time_step)
 from .bodies import body_wrench, place_body
 from .diagnostics import surface_near
-from . import sps
+from . import shifting, sps
 from .interaction import (P_ALPHA_K, P_INV_H, P_SPS_BLIN, P_SPS_SMAG2, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
                           make_interaction, make_prm)
 from .kinds import FLUID, WALL, kind_name
@@ -40,7 +40,8 @@ def scheme_of(opts: SPHOptions) -> Scheme:
                   viscosity=VISCOSITY[opts.viscosity], xsph=opts.xsph > 0.0,
                   neighbours=NEIGHBOURS[opts.neighbours], body_bc=BODY_BC[opts.body_boundary],
                   reach=opts.reach, mdbc=opts.ghost_boundary,
-                  correction=KERNEL_CORRECTIONS[opts.kernel_correction])
+                  correction=KERNEL_CORRECTIONS[opts.kernel_correction],
+                  shifting=opts.shifting != "none")
 
 
 class StabilityError(RuntimeError):
@@ -70,6 +71,9 @@ class Work(NamedTuple):
     tau: np.ndarray      # SPS: stress tau / rho^2 (3 or 6, N) of the last evaluation, else 0 wide
     tau_tmp: np.ndarray  # its sort scratch
     corr: np.ndarray     # kernel correction L_i (dim*dim, N) at the evaluated state, else 0 wide
+    shift: np.ndarray    # shifting: grad C, div r, M sums (shifting.rows(dim), N), else 0 wide
+    shift_dr: np.ndarray  # shifting: the last step's shift (dim, N), else (dim, 0)
+    surface: np.ndarray  # shifting: 1 where the particle was at a free surface (N,) int8, else (0,)
 
 
 @dataclass
@@ -153,7 +157,10 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         gradv=np.zeros((sps.components(dim), n if opts.sps else 0)),
         tau=np.zeros((sps.components(dim), n if opts.sps else 0)),
         tau_tmp=np.zeros((sps.components(dim), n if opts.sps else 0)),
-        corr=np.zeros((dim * dim, n if opts.kernel_correction != "none" else 0)))
+        corr=np.zeros((dim * dim, n if opts.kernel_correction != "none" else 0)),
+        shift=np.zeros((shifting.rows(dim), n if opts.shifting != "none" else 0)),
+        shift_dr=np.zeros((dim, n if opts.shifting != "none" else 0)),
+        surface=np.zeros(n if opts.shifting != "none" else 0, np.int8))
     if bool(bodies) != (opts.body_boundary != "none"):
         raise ValueError(f"{len(bodies)} bodies but body_boundary = {opts.body_boundary!r}")
     visc = opts.viscosity_coefficient
@@ -295,7 +302,7 @@ def filter_density(run: Run) -> None:
 
 
 def rates(w: Work) -> PairRates:
-    return PairRates(w.acc, w.drho, w.xsph, w.mu_max, w.gradv)
+    return PairRates(w.acc, w.drho, w.xsph, w.mu_max, w.gradv, w.shift)
 
 
 _NO_LIST = (np.zeros(1, np.int64), np.zeros(0, np.int32))
@@ -364,10 +371,22 @@ def choose_dt(run: Run, c_max: float) -> float:
     return dt
 
 
+def shift_particles(run: Run, dt: float) -> None:
+    """Particle shifting (shifting.py) from the sums of the step's last evaluation."""
+    o, w = run.opts, run.work
+    surface = o.shifting_surface if o.shifting_surface is not None else shifting.SURFACE_DIV[o.dim]
+    shifting.shift_vectors(w.shift, run.p.vel, run.p.kind, o.shifting_coefficient * o.h * dt,
+                           surface, o.shifting == "lind", w.shift_dr, w.surface)
+    pos = run.p.pos
+    pos += w.shift_dr
+
+
 def end_step(run: Run, dt: float) -> None:
-    """What every scheme does last: the damping zone, the bodies take the loads of the last
-    evaluation and move, the clocks, the stability guard."""
+    """What every scheme does last: particle shifting, the damping zone, the bodies take the
+    loads of the last evaluation and move, the clocks, the stability guard."""
     p = run.p
+    if run.opts.shifting != "none":
+        shift_particles(run, dt)
     if run.damping:
         damp_zone(p.pos, p.vel, p.kind, *run.damping, dt)
         if run.history and run.history[0].size:

@@ -12,7 +12,8 @@ from typing import Optional
 import numpy as np
 
 from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, FILTERS,
-                                INTEGRATORS, KERNEL_CORRECTIONS, KERNELS, NEIGHBOURS, VISCOSITY, SPHOptions)
+                                INTEGRATORS, KERNEL_CORRECTIONS, KERNELS, NEIGHBOURS, SHIFTING, VISCOSITY,
+                                SPHOptions)
 from sph_engine.particles import FILLS
 from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
 
@@ -37,10 +38,13 @@ _SPH_KEYS = {
     "integrator": (str, tuple(INTEGRATORS)), "verlet_every": (int, None),
     "sps_smagorinsky": (float, None), "sps_blin": (float, None),
     "kernel_correction": (str, tuple(KERNEL_CORRECTIONS)), "neighbour_skin": (float, None),
+    "shifting": (str, tuple(SHIFTING)), "shifting_coefficient": (float, None),
+    "shifting_surface": (float, None),
 }
 _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
-             "end", "output_every", "nu"}
-_NON_NEGATIVE = {"delta", "alpha", "xsph", "sps_smagorinsky", "sps_blin", "neighbour_skin"}
+             "end", "output_every", "nu", "shifting_surface"}
+_NON_NEGATIVE = {"delta", "alpha", "xsph", "sps_smagorinsky", "sps_blin", "neighbour_skin",
+                 "shifting_coefficient"}
 _TOP_KEYS = {"name", "description", "tank", "fluid", "boundary", "sph", "time", "gravity",
              "domain_top", "body", "rotor", "probes", "checkpoint", "waves", "controller", "airframe"}
 
@@ -166,6 +170,10 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
     if bodies or "waves" in data:  # a wave maker's paddle is a boundary body too
         sph.update(body_boundary=boundary.body, still_water_level=top, water_depth=top)
     sph["boundary_method"] = boundary.method
+    if sph.get("shifting_surface", 0.0) > dim:
+        raise _err(src, "sph.shifting_surface", f"{sph['shifting_surface']} is above {dim}, the "
+                   f"divergence of position inside a full support: every particle would be "
+                   f"taken for a surface one (1.5 in 2D, 2.75 in 3D are usual)")
     try:
         opts = SPHOptions(dim=dim, gravity=gravity, **sph)
     except TypeError as e:  # pragma: no cover - the key check above catches these

@@ -1,5 +1,6 @@
 """`ditch validate filters`: the paper's Figs. 5-6 study. cube-drop-2d with no density filter,
-Shepard and MLS (sph.density_filter, every filter_every steps): the particle-scale pressure
+Shepard and MLS (sph.density_filter, every filter_every steps), and with particle shifting
+instead (sph.shifting = "lind", the other remedy against the noise): the particle-scale pressure
 noise (each fluid particle's pressure about the kernel-weighted mean of its neighbours, over the
 frames after the impact), the body's motion (the paper found it "largely unchanged"), and each
 filter's cost against the unfiltered step."""
@@ -11,7 +12,9 @@ from ..assemble.inprocess import timed_run
 from .common import case_scene, row
 from .registry import case
 
-FILTERS = ("none", "shepard", "mls")
+# (name, scene overrides) of each variant; the first is the baseline
+VARIANTS = (("none", {}), ("shepard", {"sph.density_filter": "shepard"}),
+            ("mls", {"sph.density_filter": "mls"}), ("shifting", {"sph.shifting": "lind"}))
 
 
 def pressure_noise(pos, p, radius) -> float:
@@ -39,12 +42,12 @@ def pressure_noise(pos, p, radius) -> float:
     return float(np.std(p[ok] - fit))
 
 
-def filtered_run(method, dp, quiet, overrides):
-    """One cube-drop-2d run with this filter: (scene, run, compile_s, noise samples (t, Pa),
-    body history (t, z, v))."""
+def filtered_run(variant, dp, quiet, overrides):
+    """One cube-drop-2d run with these variant overrides: (scene, run, compile_s, noise samples
+    (t, Pa), body history (t, z, v))."""
     from sph_engine.eos import pressure_field
     from sph_engine.kinds import FLUID
-    scene = case_scene("cube-drop-2d", dp, {**(overrides or {}), "sph.density_filter": method})
+    scene = case_scene("cube-drop-2d", dp, {**(overrides or {}), **variant})
     cfg = scene.bodies[0]
     t_impact = math.sqrt(2 * (cfg.center[-1] - cfg.size[-1] / 2 - scene.fluid[0].max[-1]) / 9.81)
     samples = []
@@ -64,15 +67,16 @@ def filtered_run(method, dp, quiet, overrides):
 
 @case(name="filters", scene="cube-drop-2d",
       reference="paper Figs. 5-6 (Shepard and MLS density filters against none): pressure noise "
-                "falls, the body's motion is largely unchanged",
-      gate="the pressure noise with each filter below the unfiltered run's; the CG's path within "
-           "5 % of the body size of the unfiltered one",
+                "falls, the body's motion is largely unchanged; particle shifting (Lind et al. "
+                "2012) beside them",
+      gate="the pressure noise with each filter (and with shifting) below the unfiltered run's; "
+           "the CG's path within 5 % of the body size of the unfiltered one",
       dps=(None,), dim=2, plots=True,
-      summary="density filters on cube-drop-2d: pressure noise, body motion and cost")
+      summary="density filters and shifting on cube-drop-2d: pressure noise, body motion, cost")
 def filters(dps, quiet=False, overrides=None, plot=None) -> dict:
     runs, curves = [], {}
-    for method in FILTERS:
-        scene, run, compile_s, noise, (t, z, v), t_imp = filtered_run(method, dps[0], quiet, overrides)
+    for method, variant in VARIANTS:
+        scene, run, compile_s, noise, (t, z, v), t_imp = filtered_run(variant, dps[0], quiet, overrides)
         curves[method] = (noise, t, z)
         runs.append(row(scene, run, compile_s, float(noise[:, 1].mean()), True, filter=method,
                         noise_max=round(float(noise[:, 1].max()), 2),
@@ -109,7 +113,7 @@ def draw(path, curves):
         a.plot(noise[:, 0], noise[:, 1], label=name)
         b.plot(t, z, label=name)
     a.set_ylabel("pressure noise [Pa]")
-    a.set_title("cube-drop-2d: density filters (paper Figs. 5-6)")
+    a.set_title("cube-drop-2d: density filters (paper Figs. 5-6) and shifting")
     b.set_ylabel("CG height [m]")
     b.set_xlabel("time [s]")
     for ax in (a, b):

@@ -1,0 +1,77 @@
+"""Particle shifting (Lind et al. 2012; the coefficient of Skillen et al. 2013, as DualSPHysics),
+against the particle disorder behind the pressure noise the paper discusses (section 2.4):
+after each step every fluid particle moves down the gradient of the particle concentration,
+
+    dr_i = -D grad C_i,   D = A h |v_i| dt,   grad C_i = sum_j V_j grad_i W_ij   (Fick's law)
+
+(V_j = m_j / rho_j; walls and bodies count, so fluid is not drawn into them). Velocity and
+density are not re-interpolated to the shifted position: with D proportional to |v| dt the shift
+is a fraction of the step's own motion, and DualSPHysics does the same.
+
+Free-surface treatment (Lind et al. 2012, section 3.3): at a free surface the concentration falls
+because the fluid ends, not because particles bunch; the plain shift pushes surface particles
+out of the fluid. Surface particles, those whose divergence of position
+div r_i = sum_j V_j (x_j - x_i) . grad_i W_ij falls below a threshold (dim inside a full
+support; 1.5 in 2D and 2.75 in 3D by default, as DualSPHysics), shift only along the surface:
+dr_i = -D (I - n n^T) grad C_i, with n the surface normal from the corrected gradient of the
+unit field, n ~ M_i^-1 grad C_i (M_i of corrections.py; it differs from grad C_i where the
+particles are disordered, which is what leaves a tangential part). A surface particle whose M_i
+is singular (a droplet) does not shift.
+
+The pair loop sums, per fluid particle, grad C (dim), div r (1) and M (3 or 6) into one array
+(`rows(dim)`); a scene without shifting has none of it in its loop.
+"""
+from numba import njit, prange
+
+from .corrections import sym_inverse
+from .kinds import FLUID
+
+SURFACE_DIV = {2: 1.5, 3: 2.75}  # default div r below which a particle is at a free surface
+
+
+def rows(dim: int) -> int:
+    """Sums per particle: grad C (dim), div r, M (symmetric: 3 or 6)."""
+    return dim + 1 + (3 if dim == 2 else 6)
+
+
+@njit(parallel=True, cache=True)
+def shift_vectors(sums, vel, kind, a_h_dt, surface_div, tangential, out, surface):
+    """The shift dr (dim, N) of every particle into `out` (0 for walls and bodies); surface[i]
+    = 1 where particle i was taken to be at a free surface. a_h_dt = A h dt; tangential: the
+    free-surface treatment (else the plain Fickian shift everywhere)."""
+    dim, n = out.shape
+    for i in prange(n):
+        for d in range(dim):
+            out[d, i] = 0.0
+        surface[i] = 0
+        if kind[i] != FLUID:
+            continue
+        speed2 = 0.0
+        for d in range(dim):
+            speed2 += vel[d, i] * vel[d, i]
+        dcoef = a_h_dt * speed2 ** 0.5
+        g0, g1 = sums[0, i], sums[1, i]
+        g2 = sums[2, i] if dim == 3 else 0.0
+        if sums[dim, i] < surface_div:
+            surface[i] = 1
+            if tangential:  # n ~ M^-1 grad C (the corrected gradient of the unit field)
+                k = dim + 1
+                if dim == 2:
+                    ok, i00, i01, i02, i11, i12, i22 = sym_inverse(
+                        sums[k, i], sums[k + 1, i], 0.0, sums[k + 2, i], 0.0, 0.0, 2)
+                else:
+                    ok, i00, i01, i02, i11, i12, i22 = sym_inverse(
+                        sums[k, i], sums[k + 1, i], sums[k + 2, i], sums[k + 3, i],
+                        sums[k + 4, i], sums[k + 5, i], 3)
+                n0 = i00 * g0 + i01 * g1 + i02 * g2
+                n1 = i01 * g0 + i11 * g1 + i12 * g2
+                n2 = i02 * g0 + i12 * g1 + i22 * g2
+                nn = n0 * n0 + n1 * n1 + n2 * n2
+                if not ok or nn == 0.0:
+                    continue  # a droplet: no surface to slide along
+                gn = (g0 * n0 + g1 * n1 + g2 * n2) / nn
+                g0, g1, g2 = g0 - gn * n0, g1 - gn * n1, g2 - gn * n2
+        out[0, i] = -dcoef * g0
+        out[1, i] = -dcoef * g1
+        if dim == 3:
+            out[2, i] = -dcoef * g2
