@@ -30,6 +30,9 @@ OPTIONS = {
     "shepard kernel corr.": {"sph.kernel_correction": "shepard"},
     "gradient kernel corr.": {"sph.kernel_correction": "gradient"},
     "mdbc": {"boundary.method": "mdbc"},
+    "shifting (lind)": {"sph.shifting": "lind"},
+    "verlet list": {"sph.neighbours": "verlet-list"},
+    "verlet + verlet list": {"sph.integrator": "verlet", "sph.neighbours": "verlet-list"},
 }
 
 

@@ -17,7 +17,9 @@ NEIGHBOURS = {"cell-list": 0, "all-pairs": 1, "verlet-list": 2}
 BODY_BC = {"none": -1, "dbc": 0, "repulsive": 1}  # no bodies; Crespo 2007; Monaghan-Kos 1999
 FILTERS = {"none": 0, "shepard": 1, "mls": 2}  # density filters every N steps, eqs. 43-46
 KERNEL_CORRECTIONS = {"none": 0, "shepard": 1, "gradient": 2}  # eq. 39; eqs. 40-42
-SHIFTING = {"none": 0, "lind": 1, "fickian": 2}  # Lind et al. 2012 with / without its free surface
+# particle shifting (shifting.py): Lind et al. 2012 (along the surface at and near a free surface),
+# the same with surface particles left in place (as DualSPHysics), or no surface treatment
+SHIFTING = {"none": 0, "lind": 1, "fickian": 2, "fixed-surface": 3}
 INTEGRATORS = {"symplectic": 0, "verlet": 1, "leapfrog": 2, "semi-implicit-euler": 3}
 # Each integrator's own default Courant number. Symplectic, Verlet and leap-frog are stable at
 # DualSPHysics's 0.2. Semi-implicit Euler advances the density from the velocities at n, so the
@@ -55,8 +57,9 @@ class SPHOptions:
     kernel_correction: str = "none"  # "none", "shepard" (eq. 39) or "gradient" (eqs. 40-42)
     density_filter: str = "none"    # "none", "shepard" (eqs. 43-44) or "mls" (eqs. 45-46)
     filter_every: int = 30          # steps between two filter passes
-    shifting: str = "none"          # particle shifting: "lind" (Fickian, tangential at a free
-                                    # surface), "fickian" (no surface treatment) or "none"
+    shifting: str = "none"          # particle shifting: "lind" (Fickian, along the surface at
+                                    # and near a free surface), "fixed-surface" (surface
+                                    # particles stay), "fickian" (no surface treatment), "none"
     shifting_coefficient: float = 2.0  # A of D = A h |v| dt
     shifting_surface: Optional[float] = None  # div r below which a particle is at a free
                                     # surface; default 1.5 (2D), 2.75 (3D)

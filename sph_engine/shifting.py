@@ -25,7 +25,9 @@ from numba import njit, prange
 
 from .corrections import sym_inverse
 from .kinds import FLUID
+from .neighbours import row_span
 
+LIND, FICKIAN, FIXED_SURFACE = 1, 2, 3  # options.SHIFTING
 SURFACE_DIV = {2: 1.5, 3: 2.75}  # default div r below which a particle is at a free surface
 
 
@@ -35,15 +37,42 @@ def rows(dim: int) -> int:
 
 
 @njit(parallel=True, cache=True)
-def shift_vectors(sums, vel, kind, a_h_dt, surface_div, tangential, out, surface):
-    """The shift dr (dim, N) of every particle into `out` (0 for walls and bodies); surface[i]
-    = 1 where particle i was taken to be at a free surface. a_h_dt = A h dt; tangential: the
-    free-surface treatment (else the plain Fickian shift everywhere)."""
+def mark_surface(sums, pos, kind, cell, cell_start, ncell, reach, support2, surface_div, surface):
+    """surface[i] = 1 for a fluid particle whose div r is below surface_div, 2 for a fluid
+    particle within the support of one (its vicinity), else 0."""
+    dim, n = pos.shape
+    nx, ny = ncell[0], ncell[1]
+    nrows = (2 * reach + 1) ** (dim - 1)
+    for i in prange(n):
+        surface[i] = 1 if kind[i] == FLUID and sums[dim, i] < surface_div else 0
+    for i in prange(n):  # from each surface particle to its neighbours (all writes are 2)
+        if surface[i] != 1:
+            continue
+        c = cell[i]
+        cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
+        for r in range(nrows):
+            j0, j1 = row_span(cell_start, cx, cy, cz, r, ncell, reach, dim)
+            for j in range(j0, j1):
+                if kind[j] != FLUID or surface[j] == 1:
+                    continue
+                rr2 = 0.0
+                for d in range(dim):
+                    x = pos[d, i] - pos[d, j]
+                    rr2 += x * x
+                if rr2 < support2:
+                    surface[j] = 2
+
+
+@njit(parallel=True, cache=True)
+def shift_vectors(sums, vel, kind, a_h_dt, mode, surface, out):
+    """The shift dr (dim, N) of every particle into `out` (0 for walls and bodies), with
+    a_h_dt = A h dt, for the particles `surface` (mark_surface) flags at (1) and near (2) a free
+    surface per mode: LIND along the surface at and near it; FIXED_SURFACE none at it, along it
+    near it; FICKIAN the plain shift everywhere."""
     dim, n = out.shape
     for i in prange(n):
         for d in range(dim):
             out[d, i] = 0.0
-        surface[i] = 0
         if kind[i] != FLUID:
             continue
         speed2 = 0.0
@@ -52,9 +81,10 @@ def shift_vectors(sums, vel, kind, a_h_dt, surface_div, tangential, out, surface
         dcoef = a_h_dt * speed2 ** 0.5
         g0, g1 = sums[0, i], sums[1, i]
         g2 = sums[2, i] if dim == 3 else 0.0
-        if sums[dim, i] < surface_div:
-            surface[i] = 1
-            if tangential:  # n ~ M^-1 grad C (the corrected gradient of the unit field)
+        if surface[i] == 1 and mode == FIXED_SURFACE:
+            continue
+        if surface[i] != 0:
+            if mode != FICKIAN:  # n ~ M^-1 grad C (the corrected gradient of the unit field)
                 k = dim + 1
                 if dim == 2:
                     ok, i00, i01, i02, i11, i12, i22 = sym_inverse(

@@ -28,7 +28,7 @@ from .mdbc import make_boundary_density
 from .filters import make_density_filter
 from .corrections import make_kernel_correction
 from .wavemaker import damp_zone
-from .options import (BODY_BC, CONTINUITY, DIFFUSION, FILTERS, KERNEL_CORRECTIONS, NEIGHBOURS, VISCOSITY,
+from .options import (BODY_BC, CONTINUITY, DIFFUSION, FILTERS, KERNEL_CORRECTIONS, NEIGHBOURS, SHIFTING, VISCOSITY,
                       SPHOptions)
 from .particles import Particles
 
@@ -73,7 +73,7 @@ class Work(NamedTuple):
     corr: np.ndarray     # kernel correction L_i (dim*dim, N) at the evaluated state, else 0 wide
     shift: np.ndarray    # shifting: grad C, div r, M sums (shifting.rows(dim), N), else 0 wide
     shift_dr: np.ndarray  # shifting: the last step's shift (dim, N), else (dim, 0)
-    surface: np.ndarray  # shifting: 1 where the particle was at a free surface (N,) int8, else (0,)
+    surface: np.ndarray  # shifting: 1 at a free surface, 2 near one (N,) int8, else (0,)
 
 
 @dataclass
@@ -373,10 +373,12 @@ def choose_dt(run: Run, c_max: float) -> float:
 
 def shift_particles(run: Run, dt: float) -> None:
     """Particle shifting (shifting.py) from the sums of the step's last evaluation."""
-    o, w = run.opts, run.work
+    o, w, g, p = run.opts, run.work, run.grid, run.p
     surface = o.shifting_surface if o.shifting_surface is not None else shifting.SURFACE_DIV[o.dim]
-    shifting.shift_vectors(w.shift, run.p.vel, run.p.kind, o.shifting_coefficient * o.h * dt,
-                           surface, o.shifting == "lind", w.shift_dr, w.surface)
+    shifting.mark_surface(w.shift, p.pos, p.kind, w.cell, w.cell_start, g.ncell, o.reach,
+                          run.prm[P_SUPPORT2], surface, w.surface)
+    shifting.shift_vectors(w.shift, p.vel, p.kind, o.shifting_coefficient * o.h * dt,
+                           SHIFTING[o.shifting], w.surface, w.shift_dr)
     pos = run.p.pos
     pos += w.shift_dr
 

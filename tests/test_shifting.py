@@ -18,11 +18,15 @@ def sums_of(run):
 
 
 def shift_of(run, sums, a_h_dt=1.0, lind=True):
-    out = np.zeros_like(run.p.pos)
-    surface = np.zeros(run.p.n, np.int8)
-    shifting.shift_vectors(sums, run.p.vel, run.p.kind, a_h_dt, shifting.SURFACE_DIV[run.p.dim],
-                           lind, out, surface)
-    return out, surface.astype(bool)
+    """(dr, surface flags: 1 at, 2 near a free surface) of the particles as sorted for `sums`."""
+    p, w, g = run.p, run.work, run.grid
+    out = np.zeros_like(p.pos)
+    surface = np.zeros(p.n, np.int8)
+    shifting.mark_surface(sums, p.pos, p.kind, w.cell, w.cell_start, g.ncell, run.opts.reach,
+                          run.opts.support ** 2, shifting.SURFACE_DIV[p.dim], surface)
+    mode = shifting.LIND if lind is True else shifting.FICKIAN if lind is False else lind
+    shifting.shift_vectors(sums, p.vel, p.kind, a_h_dt, mode, surface, out)
+    return out, surface
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -58,7 +62,8 @@ def test_sums_equal_an_independent_kd_tree_reference(dim):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_on_a_lattice_only_the_surface_is_found_and_nothing_inside_moves(dim):
     """A still lattice: inside, grad C = 0 (to round-off) and div r = dim (to the kernel's
-    lattice error), so nothing shifts; the top layer, and only it, is taken for free surface."""
+    lattice error), so nothing shifts; the top layer, and only it, is taken for free surface,
+    and the layers within a support below it for its vicinity."""
     run = small_tank(dim, dp=0.05, shifting="lind")
     run.p.vel[:] = 1.0  # D > 0 everywhere
     run.p.rho[:] = run.opts.rho0  # equal volumes: a uniform concentration
@@ -69,15 +74,21 @@ def test_on_a_lattice_only_the_surface_is_found_and_nothing_inside_moves(dim):
     fluid = p.kind == FLUID
     z = p.pos[-1]
     top = fluid & (z > z[fluid].max() - 0.5 * dp)
-    inside = fluid & (z < z[fluid].max() - 3 * dp)
-    for d in range(dim - 1):  # away from the side walls' corners too
-        inside &= (p.pos[d] > 3 * dp) & (p.pos[d] < 0.5 - 3 * dp)
+    middle = fluid.copy()  # away from the side wall and the side free surface at 0.5
+    for d in range(dim - 1):
+        middle &= (p.pos[d] > 3 * dp) & (p.pos[d] < 0.5 - 3 * dp)
+    inside = middle & (z < z[fluid].max() - 3 * dp)
     assert inside.sum() > 20
     assert np.abs(sums[:dim, inside]).max() < 1e-9 / dp
     # the Wendland kernel's lattice sum at h = 1.3 dp: 1.948 in 2D (-2.6 %), 2.92 in 3D
     assert np.abs(sums[dim, inside] - dim).max() < 0.03 * dim
     assert np.abs(dr[:, inside]).max() < 1e-9
-    assert surface[top].all() and not surface[inside].any()
+    assert (surface[top] == 1).all() and not surface[inside].any()
+    # the layers within a support of the surface are its vicinity, deeper ones are not
+    depth = z[fluid].max() - z
+    near = middle & ~top & (depth < run.opts.support - 0.1 * dp)
+    assert near.sum() >= 8 and (surface[near] == 2).all()
+    assert not surface[middle & (depth > run.opts.support + 0.1 * dp)].any()
     assert np.abs(dr[:, ~fluid]).max() == 0.0
 
 
@@ -117,8 +128,8 @@ def test_shifting_evens_out_the_concentration_of_a_disordered_set():
 
 
 def test_lind_slides_surface_particles_along_the_surface_fickian_pushes_them_out():
-    """With Lind's treatment a surface particle's shift has no component along its normal
-    n = M^-1 grad C (to round-off), and the free surface of a jittered still tank stays where
+    """With Lind's treatment a particle at or near the surface shifts with no component along
+    its normal n = M^-1 grad C (to round-off), and the free surface of a jittered still tank stays where
     it was; the plain Fickian shift lifts it (the surface particles flee the fluid)."""
     tops = {}
     for lind in (True, False):
@@ -136,7 +147,7 @@ def test_lind_slides_surface_particles_along_the_surface_fickian_pushes_them_out
             fluid = p.kind == FLUID
             dr, surface = shift_of(run, sums, a_h_dt=0.05 * run.opts.h ** 2, lind=lind)
             if lind and k == 0:
-                s = surface & fluid
+                s = (surface > 0) & fluid
                 n = np.stack([np.linalg.solve(np.array([[m00, m01], [m01, m11]]), g)
                               for m00, m01, m11, g in zip(sums[3, s], sums[4, s], sums[5, s],
                                                           sums[:2, s].T)]).T
@@ -164,26 +175,31 @@ def test_no_speed_no_shift_and_off_costs_nothing():
     assert scheme_of(plain.opts).shifting is False
 
 
-def test_a_dam_break_with_shifting_runs_and_keeps_its_mass_and_front():
-    """dam-break-2d dp 0.04 to t = 0.3 s with Lind shifting: stable, mass unchanged (shifting
-    moves particles, it makes no mass), the front within 2 % of the unshifted run's."""
+def test_the_surface_treatment_keeps_a_dam_break_front():
+    """dam-break-2d dp 0.04 to t = 0.3 s (1970 steps): every mode stable and the mass unchanged
+    (shifting moves particles, it makes no mass). The front (the foremost particle) shows what
+    the treatment is for: without it the surface particles flee the fluid and the front runs
+    15 % ahead; Lind's, whose surface particles slide along the surface, 2.1 % ahead (the tip
+    slides forward); with the surface particles left in place, 0.3 %."""
     from services.assemble.run import build_run
     from services.scene import load_scene
     from sph_engine import solver
-    fronts = []
-    for sh in ("none", "lind"):
+    fronts = {}
+    for sh in ("none", "lind", "fixed-surface", "fickian"):
         run = build_run(load_scene("dam-break-2d", {"sph.dp": 0.04, "sph.shifting": sh}))
         solver.advance(run, 0.3)
         fluid = run.p.kind == FLUID
-        fronts.append(run.p.pos[0, fluid].max())
+        fronts[sh] = run.p.pos[0, fluid].max() / fronts.get("none", 1.0)
         assert run.p.mass.sum() == pytest.approx(run.mass0, rel=1e-12)
-        if sh == "lind":
+        if sh != "none":
             assert np.abs(run.work.shift_dr).max() > 0
-    assert fronts[1] == pytest.approx(fronts[0], rel=0.02)
+    assert fronts["fickian"] > 1.10
+    assert 1.0 < fronts["lind"] < 1.03
+    assert abs(fronts["fixed-surface"] - 1.0) < 0.01
 
 
 @pytest.mark.parametrize("key, value, match", [
-    ("sph.shifting", "xu", "is not one of none, lind, fickian"),
+    ("sph.shifting", "xu", "is not one of none, lind, fickian, fixed-surface"),
     ("sph.shifting_coefficient", -1.0, "must be >= 0"),
     ("sph.shifting_surface", 0.0, "must be positive"),
     ("sph.shifting_surface", 2.5, "above 2"),

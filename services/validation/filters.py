@@ -1,6 +1,7 @@
 """`ditch validate filters`: the paper's Figs. 5-6 study. cube-drop-2d with no density filter,
 Shepard and MLS (sph.density_filter, every filter_every steps), and with particle shifting
-instead (sph.shifting = "lind", the other remedy against the noise): the particle-scale pressure
+instead (sph.shifting = "lind" and "fixed-surface", the other remedy against the noise): the
+particle-scale pressure
 noise (each fluid particle's pressure about the kernel-weighted mean of its neighbours, over the
 frames after the impact), the body's motion (the paper found it "largely unchanged"), and each
 filter's cost against the unfiltered step."""
@@ -14,7 +15,8 @@ from .registry import case
 
 # (name, scene overrides) of each variant; the first is the baseline
 VARIANTS = (("none", {}), ("shepard", {"sph.density_filter": "shepard"}),
-            ("mls", {"sph.density_filter": "mls"}), ("shifting", {"sph.shifting": "lind"}))
+            ("mls", {"sph.density_filter": "mls"}), ("shift lind", {"sph.shifting": "lind"}),
+            ("shift fixed", {"sph.shifting": "fixed-surface"}))
 
 
 def pressure_noise(pos, p, radius) -> float:
@@ -95,7 +97,7 @@ def filters(dps, quiet=False, overrides=None, plot=None) -> dict:
         draw(plot, curves)
     every = scene.sph.filter_every
     return {"runs": runs, "passed": all(r["passed"] for r in runs),
-            "columns": (("filter", "filter", ">9s"), ("noise_ratio", "noise/0", "9.3f"),
+            "columns": (("filter", "variant", ">12s"), ("noise_ratio", "noise/0", "9.3f"),
                         ("cg_deviation", "CG dev", "9.4f"), ("cost", "cost", "9.3f")),
             "notes": [f"error = mean pressure noise [Pa] (std of p_i about the kernel-weighted linear fit of its neighbours within 2h) over "
                       f"frames every 0.02 s from 0.05 s after the impact; noise/0 = against no "
