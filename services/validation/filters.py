@@ -96,14 +96,19 @@ def filters(dps, quiet=False, overrides=None, plot=None) -> dict:
     if plot:
         draw(plot, curves)
     every = scene.sph.filter_every
-    return {"runs": runs, "passed": all(r["passed"] for r in runs),
+    paper = [r for r in runs if not r["filter"].startswith("shift")]
+    return {"runs": runs, "passed": all(r["passed"] for r in paper),
             "columns": (("filter", "variant", ">12s"), ("noise_ratio", "noise/0", "9.3f"),
                         ("cg_deviation", "CG dev", "9.4f"), ("cost", "cost", "9.3f")),
             "notes": [f"error = mean pressure noise [Pa] (std of p_i about the kernel-weighted linear fit of its neighbours within 2h) over "
                       f"frames every 0.02 s from 0.05 s after the impact; noise/0 = against no "
                       f"filter; CG dev = max |z_CG - z_CG(no filter)| [m]; cost = ns per "
                       f"particle-step against no filter - 1 (filter every {every} steps; the cores "
-                      f"may be shared: a rough figure)"]}
+                      f"may be shared: a rough figure)",
+                      "the case result is the paper's study (the three filter rows); the shifting "
+                      "rows (sph.shifting, shifting_coefficient = "
+                      f"{scene.sph.shifting_coefficient:g}) are held to the same gate and "
+                      "reported, not counted"]}
 
 
 def draw(path, curves):
