@@ -103,6 +103,16 @@ def gather(src, perm, dst):
 
 
 @njit(inline="always", cache=True)
+def distance2(pos, i, j):
+    """|x_i - x_j|^2 of two columns of pos (dim, N)."""
+    rr2 = 0.0
+    for d in range(pos.shape[0]):
+        x = pos[d, i] - pos[d, j]
+        rr2 += x * x
+    return rr2
+
+
+@njit(inline="always", cache=True)
 def row_span(cell_start, cx, cy, cz, r, ncell, reach, dim):
     """Particles [j0, j1) of row r of the (2 reach + 1)^(dim - 1) rows of cells around cell
     (cx, cy, cz), each row 2 reach + 1 cells along x (clipped to the grid; empty off it)."""
@@ -145,11 +155,7 @@ def walk_neighbours(pos, kind, cell, cell_start, ncell, reach, radius2, fluid_ki
                 for j in range(j0, j1):
                     if j == i or not (fluid_i or kind[j] == fluid_kind):
                         continue
-                    rr2 = 0.0
-                    for d in range(dim):
-                        x = pos[d, i] - pos[d, j]
-                        rr2 += x * x
-                    if rr2 < radius2:
+                    if distance2(pos, i, j) < radius2:
                         if write:
                             index[k] = j
                         k += 1

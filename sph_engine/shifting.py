@@ -25,7 +25,7 @@ from numba import njit, prange
 
 from .corrections import sym_inverse
 from .kinds import FLUID
-from .neighbours import row_span
+from .neighbours import distance2, row_span
 
 LIND, FICKIAN, FIXED_SURFACE = 1, 2, 3  # options.SHIFTING
 SURFACE_DIV = {2: 1.5, 3: 2.75}  # default div r below which a particle is at a free surface
@@ -55,11 +55,7 @@ def mark_surface(sums, pos, kind, cell, cell_start, ncell, reach, support2, surf
             for j in range(j0, j1):
                 if kind[j] != FLUID or surface[j] == 1:
                     continue
-                rr2 = 0.0
-                for d in range(dim):
-                    x = pos[d, i] - pos[d, j]
-                    rr2 += x * x
-                if rr2 < support2:
+                if distance2(pos, i, j) < support2:
                     surface[j] = 2
 
 
