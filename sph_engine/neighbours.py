@@ -3,7 +3,8 @@
 The grid covers the simulation domain with cubic cells of side support / reach (reach = 2 by
 default), so a particle's neighbours lie within `reach` cells of its own along each axis.
 Particles are re-sorted by linear cell index c = cx + nx (cy + ny cz) every step (a counting
-sort, O(N + cells)); cells adjacent along x are then contiguous in memory, so the
+sort, O(N + cells); with the Verlet list below only when the list is rebuilt, and the cells are
+then (support + skin) / reach wide); cells adjacent along x are then contiguous in memory, so the
 (2 reach + 1)^dim neighbour cells are (2 reach + 1)^(dim-1) index ranges. Half-support cells
 test ~(5/2)^dim support volumes of candidates instead of 3^dim: a third fewer pairs in 2D, two
 fifths fewer in 3D, for 2^dim times the cells.
@@ -165,10 +166,10 @@ def walk_neighbours(pos, kind, cell, cell_start, ncell, reach, radius2, fluid_ki
 
 @njit(parallel=True, cache=True)
 def max_displacement(pos, ref, vel):
-    """(max |x - x_ref|, max |v|) over all particles."""
+    """(max |x - x_ref|, max |v|) over all particles (parallel max reductions, no buffers)."""
     dim, n = pos.shape
-    d2 = np.zeros(n)
-    v2 = np.zeros(n)
+    d2 = 0.0
+    v2 = 0.0
     for i in prange(n):
         a = 0.0
         b = 0.0
@@ -176,9 +177,9 @@ def max_displacement(pos, ref, vel):
             x = pos[d, i] - ref[d, i]
             a += x * x
             b += vel[d, i] * vel[d, i]
-        d2[i] = a
-        v2[i] = b
-    return np.sqrt(d2.max()), np.sqrt(v2.max())
+        d2 = max(d2, a)
+        v2 = max(v2, b)
+    return np.sqrt(d2), np.sqrt(v2)
 
 
 class NeighbourList:

@@ -74,6 +74,7 @@ class Work(NamedTuple):
     shift: np.ndarray    # shifting: grad C, div r, M sums (shifting.rows(dim), N), else 0 wide
     shift_dr: np.ndarray  # shifting: the last step's shift (dim, N), else (dim, 0)
     surface: np.ndarray  # shifting: 1 at a free surface, 2 near one (N,) int8, else (0,)
+    surface_normal: np.ndarray  # shifting: the surface normal there (dim, N), else (dim, 0)
 
 
 @dataclass
@@ -160,7 +161,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         corr=np.zeros((dim * dim, n if opts.kernel_correction != "none" else 0)),
         shift=np.zeros((shifting.rows(dim), n if opts.shifting != "none" else 0)),
         shift_dr=np.zeros((dim, n if opts.shifting != "none" else 0)),
-        surface=np.zeros(n if opts.shifting != "none" else 0, np.int8))
+        surface=np.zeros(n if opts.shifting != "none" else 0, np.int8),
+        surface_normal=np.zeros((dim, n if opts.shifting != "none" else 0)))
     if bool(bodies) != (opts.body_boundary != "none"):
         raise ValueError(f"{len(bodies)} bodies but body_boundary = {opts.body_boundary!r}")
     visc = opts.viscosity_coefficient
@@ -376,9 +378,9 @@ def shift_particles(run: Run, dt: float) -> None:
     o, w, g, p = run.opts, run.work, run.grid, run.p
     surface = o.shifting_surface if o.shifting_surface is not None else shifting.SURFACE_DIV[o.dim]
     shifting.mark_surface(w.shift, p.pos, p.kind, w.cell, w.cell_start, g.ncell, o.reach,
-                          run.prm[P_SUPPORT2], surface, w.surface)
+                          run.prm[P_SUPPORT2], surface, w.surface, w.surface_normal)
     shifting.shift_vectors(w.shift, p.vel, p.kind, o.shifting_coefficient * o.h * dt,
-                           SHIFTING[o.shifting], w.surface, w.shift_dr)
+                           SHIFTING[o.shifting], w.surface, w.surface_normal, w.shift_dr)
     pos = run.p.pos
     pos += w.shift_dr
 

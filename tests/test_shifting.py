@@ -17,16 +17,18 @@ def sums_of(run):
     return run.work.shift.copy()
 
 
-def shift_of(run, sums, a_h_dt=1.0, lind=True):
-    """(dr, surface flags: 1 at, 2 near a free surface) of the particles as sorted for `sums`."""
+def shift_of(run, sums, a_h_dt=1.0, lind=True, normals=False):
+    """(dr, surface flags: 1 at, 2 near a free surface[, normals]) of the particles as sorted
+    for `sums`."""
     p, w, g = run.p, run.work, run.grid
     out = np.zeros_like(p.pos)
+    normal = np.zeros_like(p.pos)
     surface = np.zeros(p.n, np.int8)
     shifting.mark_surface(sums, p.pos, p.kind, w.cell, w.cell_start, g.ncell, run.opts.reach,
-                          run.opts.support ** 2, shifting.SURFACE_DIV[p.dim], surface)
+                          run.opts.support ** 2, shifting.SURFACE_DIV[p.dim], surface, normal)
     mode = shifting.LIND if lind is True else shifting.FICKIAN if lind is False else lind
-    shifting.shift_vectors(sums, p.vel, p.kind, a_h_dt, mode, surface, out)
-    return out, surface
+    shifting.shift_vectors(sums, p.vel, p.kind, a_h_dt, mode, surface, normal, out)
+    return (out, surface, normal) if normals else (out, surface)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -145,15 +147,27 @@ def test_lind_slides_surface_particles_along_the_surface_fickian_pushes_them_out
             sums = sums_of(run)
             p = run.p
             fluid = p.kind == FLUID
-            dr, surface = shift_of(run, sums, a_h_dt=0.05 * run.opts.h ** 2, lind=lind)
+            dr, surface, normal = shift_of(run, sums, a_h_dt=0.05 * run.opts.h ** 2,
+                                           lind=lind, normals=True)
             if lind and k == 0:
-                s = (surface > 0) & fluid
+                s = (surface == 1) & fluid  # their normal is M^-1 grad C, as computed here
                 n = np.stack([np.linalg.solve(np.array([[m00, m01], [m01, m11]]), g)
                               for m00, m01, m11, g in zip(sums[3, s], sums[4, s], sums[5, s],
                                                           sums[:2, s].T)]).T
-                along = (dr[:, s] * n).sum(0) / np.linalg.norm(n, axis=0)
-                assert s.sum() > 10 and np.abs(dr[:, s]).max() > 0
-                assert np.abs(along).max() < 1e-12 * np.abs(dr).max() / run.opts.dp + 1e-15
+                n /= np.linalg.norm(n, axis=0)
+                assert np.abs(normal[:, s] - n).max() < 1e-12
+                near = (surface == 2) & fluid  # their normal: a surface particle's
+                assert s.sum() > 10 and near.sum() > s.sum()
+                assert np.abs(np.linalg.norm(normal[:, near], axis=0) - 1.0).max() < 1e-12
+                for m in (s, near):
+                    along = (dr[:, m] * normal[:, m]).sum(0)
+                    assert np.abs(dr[:, m]).max() > 0
+                    assert np.abs(along).max() < 1e-12 * np.abs(dr).max() + 1e-18
+                # along the surface the vicinity keeps a real part of its shift: more than a
+                # fifth of the plain one's size on average (its own normal would leave ~5 %)
+                plain, _ = shift_of(run, sums, a_h_dt=0.05 * run.opts.h ** 2, lind=False)
+                kept = np.linalg.norm(dr[:, near], axis=0).sum() / np.linalg.norm(plain[:, near], axis=0).sum()
+                assert kept > 0.2, kept
             p.pos[:] += dr
         top = np.isin(run.p.pid, pid_top)
         tops[lind] = run.p.pos[-1, top].mean() - z_top
@@ -202,9 +216,16 @@ def test_the_surface_treatment_keeps_a_dam_break_front():
     ("sph.shifting", "xu", "is not one of none, lind, fickian, fixed-surface"),
     ("sph.shifting_coefficient", -1.0, "must be >= 0"),
     ("sph.shifting_surface", 0.0, "must be positive"),
-    ("sph.shifting_surface", 2.5, "above 2"),
+    ("sph.shifting_surface", 2.0, "not below 2"),
 ])
 def test_bad_shifting_keys_are_named(key, value, match):
     from services.scene import SceneError, load_scene
     with pytest.raises(SceneError, match=key.replace(".", r"\.") + ".*" + match):
         load_scene("dam-break-2d", {key: value})
+
+
+def test_shifting_with_a_repulsive_body_is_refused_by_name():
+    from services.scene import SceneError, load_scene
+    with pytest.raises(SceneError, match=r"sph\.shifting.*dbc boundary"):
+        load_scene("cube-drop-2d", {"boundary.body": "repulsive", "sph.shifting": "lind"})
+    load_scene("cube-drop-2d", {"boundary.body": "repulsive"})  # fine without shifting

@@ -265,6 +265,8 @@ def restore_fluid(run, arrays: dict, info: dict, where: str = "checkpoint") -> N
             raise CheckpointError(f"{where}: no SPS stress of this scene's shape: saved by a run "
                                   f"without sph.viscosity = 'laminar-sps'?")
         run.work.tau[:] = tau
+    if run.nlist is not None and "list_ref" not in arrays:
+        run.nlist.builds = 0  # saved without a list (by a cell-list run): build one first
     if run.nlist is not None and "list_ref" in arrays:
         from sph_engine.solver import restore_list
         ref = arrays["list_ref"]

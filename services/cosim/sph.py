@@ -39,9 +39,14 @@ class RemoteBody:
 
     def receive(self, timeout):
         t0 = time.perf_counter()
-        self.msg = self.inbox.take(self.k, timeout)
+        m = self.msg = self.inbox.take(self.k, timeout)
         if self.k > 0:
             self.wait_s += time.perf_counter() - t0
+        # decoded once per message: the step asks for the pose several times (placing the body
+        # particles twice, the wrench, the tunnelling guard), 7 % of a step at 20k particles
+        self._pose = pose_from(schemas.as_array(m.position), schemas.as_array(m.orientation),
+                               schemas.as_array(m.velocity), schemas.as_array(m.angular_velocity),
+                               self.dim)
 
     def _surface_probe(self):
         from rigid_body import BodyState
@@ -54,9 +59,7 @@ class RemoteBody:
         self.surface_pub.put(schemas.encode(schemas.Surface(step=step, sim_time=t, level=level)))
 
     def pose(self):
-        m = self.msg
-        return pose_from(schemas.as_array(m.position), schemas.as_array(m.orientation),
-                         schemas.as_array(m.velocity), schemas.as_array(m.angular_velocity), self.dim)
+        return self._pose
 
     def advance(self, wrench, dt, t):
         f, mo = wrench_to_3d(wrench, self.dim)

@@ -170,9 +170,14 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
     if bodies or "waves" in data:  # a wave maker's paddle is a boundary body too
         sph.update(body_boundary=boundary.body, still_water_level=top, water_depth=top)
     sph["boundary_method"] = boundary.method
-    if sph.get("shifting_surface", 0.0) > dim:
-        raise _err(src, "sph.shifting_surface", f"{sph['shifting_surface']} is above {dim}, the "
-                   f"divergence of position inside a full support: every particle would be "
+    if sph.get("shifting", "none") != "none" and boundary.body == "repulsive" and (
+            bodies or "waves" in data):
+        raise _err(src, "sph.shifting", "particle shifting needs bodies with the dbc boundary "
+                   "(boundary.body = \"dbc\"): a repulsive body's single particle layer has no "
+                   "SPH volume, so fluid beside it would be taken for free surface")
+    if sph.get("shifting_surface", 0.0) >= dim:
+        raise _err(src, "sph.shifting_surface", f"{sph['shifting_surface']} is not below {dim}, "
+                   f"the divergence of position inside a full support: every particle would be "
                    f"taken for a surface one (1.5 in 2D, 2.75 in 3D are usual)")
     try:
         opts = SPHOptions(dim=dim, gravity=gravity, **sph)

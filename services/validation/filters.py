@@ -14,9 +14,15 @@ from .common import case_scene, row
 from .registry import case
 
 # (name, scene overrides) of each variant; the first is the baseline
-VARIANTS = (("none", {}), ("shepard", {"sph.density_filter": "shepard"}),
-            ("mls", {"sph.density_filter": "mls"}), ("shift lind", {"sph.shifting": "lind"}),
-            ("shift fixed", {"sph.shifting": "fixed-surface"}))
+def _variant(density_filter="none", shifting="none"):
+    return {"sph.density_filter": density_filter, "sph.shifting": shifting}
+
+
+# (name, scene overrides) of each variant, both keys set (a --set cannot move the baseline);
+# the first is the baseline
+VARIANTS = (("none", _variant()), ("shepard", _variant("shepard")), ("mls", _variant("mls")),
+            ("shift lind", _variant(shifting="lind")),
+            ("shift fixed", _variant(shifting="fixed-surface")))
 
 
 def pressure_noise(pos, p, radius) -> float:
