@@ -60,7 +60,9 @@ def main(argv=None) -> int:
         tracemalloc.stop()
         n = run.p.n
         ps = n * run.wall_steps / run.wall_s
+        from sph_engine.kinds import FLUID
         rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
+                     "fluid_particles": int((run.p.kind == FLUID).sum()),
                      "list_builds": run.nlist.builds if run.nlist is not None else None,
                      "force_evaluations_per_step": scene.sph.force_evaluations, "particles": n, "steps": run.wall_steps,
                      "wall_s": round(run.wall_s, 3), "first_step_s": round(first, 3),

@@ -6,10 +6,14 @@ minutes on 2 cores), then runs PySPH's own `dam_break_3d` example and our `dam-b
 the same dx for the same number of steps, alternately (A B A B ...), each on the same number of
 threads, after one warm-up run of each (PySPH generates and compiles its kernels, numba loads or
 fills its cache). Prints the particle-steps per second of each round and the ratio of the
-medians. Both do two force evaluations per step (PySPH's EPEC integrator, our symplectic).
+medians, for all particles and for the fluid ones (PySPH's boundary has fewer layers). PySPH's
+EPEC integrator and our symplectic default do two force evaluations per step; --ours runs other
+variants of ours in the same rounds (integrator/neighbours), e.g. the Verlet integrator (one
+evaluation per step, as DualSPHysics) with the Verlet list.
 
     python benchmarks/pysph_peer.py                       # dx 0.02, 30 steps, 2 rounds
     python benchmarks/pysph_peer.py --dx 0.04 --steps 50 --rounds 3 --json
+    python benchmarks/pysph_peer.py --ours symplectic/cell-list verlet/verlet-list
 
 A ratio against a stored figure means nothing on a machine whose speed drifts by 1.7x between
 hours; this measures both in the same window.
@@ -67,23 +71,31 @@ def run_pysph(py: Path, dx: float, steps: int, threads: int) -> dict:
         log = logs[0].read_text() if logs else ""
         # "No of particles:\n  fluid: ...\n  Total: N" (its log and its stdout)
         n = re.search(r"No of particles:(?:.|\n)*?Total:\s*(\d+)", text + log)
-    if took is None or n is None:
+        nf = re.search(r"No of particles:(?:.|\n)*?fluid:\s*(\d+)", text + log)
+    if took is None or n is None or nf is None:
         raise RuntimeError(f"could not read PySPH's run time / particle count from: {text[-1500:]}")
-    secs, particles = float(took.group(1)), int(n.group(1))
-    return {"particles": particles, "steps": steps, "run_s": secs, "process_s": round(wall, 2),
-            "particle_steps_per_s": round(particles * steps / secs)}
+    secs, particles, fluid = float(took.group(1)), int(n.group(1)), int(nf.group(1))
+    return {"particles": particles, "fluid_particles": fluid, "steps": steps, "run_s": secs,
+            "process_s": round(wall, 2), "particle_steps_per_s": round(particles * steps / secs),
+            "fluid_particle_steps_per_s": round(fluid * steps / secs)}
 
 
-def run_ours(dx: float, steps: int) -> dict:
-    """Our dam-break-3d (benchmarks/dam_break_3d.py) for `steps` steps after its warm-up step."""
+def run_ours(dx: float, steps: int, variant: str = "symplectic/cell-list") -> dict:
+    """Our dam-break-3d (benchmarks/dam_break_3d.py) for `steps` steps after its warm-up step;
+    variant = "integrator/neighbours"."""
+    integ, nb = variant.split("/")
     r = subprocess.run([sys.executable, str(HERE / "dam_break_3d.py"), "--dp", str(dx),
-                        "--steps", str(steps), "--json"], capture_output=True, text=True,
-                       cwd=HERE.parent)
+                        "--steps", str(steps), "--integrator", integ, "--neighbours", nb,
+                        "--json"], capture_output=True, text=True, cwd=HERE.parent)
     if r.returncode != 0:
         raise RuntimeError(f"dam_break_3d.py failed: {r.stderr[-2000:]}")
     row = json.loads(r.stdout)["runs"][0]
-    return {"particles": row["particles"], "steps": row["steps"], "run_s": row["wall_s"],
-            "particle_steps_per_s": row["particle_steps_per_s"]}
+    ps = row["particle_steps_per_s"]
+    return {"variant": variant, "particles": row["particles"],
+            "fluid_particles": row["fluid_particles"], "steps": row["steps"],
+            "run_s": row["wall_s"], "particle_steps_per_s": ps,
+            "fluid_particle_steps_per_s": round(ps * row["fluid_particles"] / row["particles"]),
+            "peak_bytes_per_particle": row["peak_bytes_per_particle"]}
 
 
 def main(argv=None) -> int:
@@ -93,35 +105,49 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--rounds", type=int, default=2, help="A B pairs (after one warm-up each)")
     ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
+    ap.add_argument("--ours", nargs="+", default=["symplectic/cell-list"],
+                    help="our variants, integrator/neighbours, each run in every round")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    for v in args.ours:
+        if v.count("/") != 1:
+            ap.error(f"--ours {v!r}: expected integrator/neighbours, e.g. verlet/verlet-list")
     os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
     py = pysph_python()
     run_pysph(py, args.dx, 2, args.threads)   # warm-up: PySPH compiles its kernels
-    run_ours(args.dx, 2)                      # warm-up: numba's cache
+    for v in args.ours:
+        run_ours(args.dx, 2, v)               # warm-up: numba's cache
     rows = []
     for i in range(args.rounds):
         a = run_pysph(py, args.dx, args.steps, args.threads)
-        b = run_ours(args.dx, args.steps)
-        rows.append({"round": i + 1, "pysph": a, "ditchsim": b,
-                     "ratio": round(b["particle_steps_per_s"] / a["particle_steps_per_s"], 2)})
-    med = {k: statistics.median(r[k]["particle_steps_per_s"] for r in rows)
-           for k in ("pysph", "ditchsim")}
+        for v in args.ours:
+            b = run_ours(args.dx, args.steps, v)
+            rows.append({"round": i + 1, "pysph": a, "ditchsim": b,
+                         "ratio": round(b["particle_steps_per_s"] / a["particle_steps_per_s"], 2),
+                         "fluid_ratio": round(b["fluid_particle_steps_per_s"]
+                                              / a["fluid_particle_steps_per_s"], 2)})
+    med = {}
+    for v in args.ours:
+        mine = [r for r in rows if r["ditchsim"]["variant"] == v]
+        med[v] = {k: statistics.median(r[k] for r in mine) for k in ("ratio", "fluid_ratio")}
     res = {"dx": args.dx, "steps": args.steps, "threads": args.threads, "rounds": rows,
-           "median_particle_steps_per_s": med, "ratio": round(med["ditchsim"] / med["pysph"], 2)}
+           "median_ratios": med}
     if args.json:
         print(json.dumps(res))
         return 0
     print(f"3D dam break, dx = {args.dx:g}, {args.steps} steps, {args.threads} threads, "
-          f"alternating PySPH / ditchsim")
-    print(f"{'round':>5} {'PySPH particles':>15} {'p-steps/s':>11} {'ditchsim particles':>18} "
-          f"{'p-steps/s':>11} {'ratio':>6}")
+          f"alternating PySPH / ditchsim (each of ours after the PySPH run of its round)")
+    print(f"{'round':>5} {'ours':>24} {'PySPH N (fluid)':>17} {'p-steps/s':>10} "
+          f"{'ours N (fluid)':>17} {'p-steps/s':>10} {'ratio':>6} {'fluid ratio':>11} {'B/part':>7}")
     for r in rows:
         a, b = r["pysph"], r["ditchsim"]
-        print(f"{r['round']:>5} {a['particles']:>15,} {a['particle_steps_per_s']:>11,} "
-              f"{b['particles']:>18,} {b['particle_steps_per_s']:>11,} {r['ratio']:>6}")
-    print(f"median: PySPH {med['pysph']:,.0f}, ditchsim {med['ditchsim']:,.0f} particle-steps/s: "
-          f"ditchsim / PySPH = {res['ratio']}")
+        print(f"{r['round']:>5} {b['variant']:>24} {a['particles']:>8,} ({a['fluid_particles']:,})"
+              f" {a['particle_steps_per_s']:>10,} {b['particles']:>8,} ({b['fluid_particles']:,})"
+              f" {b['particle_steps_per_s']:>10,} {r['ratio']:>6} {r['fluid_ratio']:>11}"
+              f" {b['peak_bytes_per_particle']:>7}")
+    for v, m in med.items():
+        print(f"median {v}: ditchsim / PySPH = {m['ratio']} (all particles), "
+              f"{m['fluid_ratio']} (fluid particles)")
     return 0
 
 

@@ -163,11 +163,11 @@ def test_lind_slides_surface_particles_along_the_surface_fickian_pushes_them_out
                     along = (dr[:, m] * normal[:, m]).sum(0)
                     assert np.abs(dr[:, m]).max() > 0
                     assert np.abs(along).max() < 1e-12 * np.abs(dr).max() + 1e-18
-                # along the surface the vicinity keeps a real part of its shift: more than a
-                # fifth of the plain one's size on average (its own normal would leave ~5 %)
+                # along the surface the vicinity keeps most of its shift (70 % of the plain
+                # one's size here; with its own normal it would keep ~5 %)
                 plain, _ = shift_of(run, sums, a_h_dt=0.05 * run.opts.h ** 2, lind=False)
                 kept = np.linalg.norm(dr[:, near], axis=0).sum() / np.linalg.norm(plain[:, near], axis=0).sum()
-                assert kept > 0.2, kept
+                assert kept > 0.5, kept
             p.pos[:] += dr
         top = np.isin(run.p.pid, pid_top)
         tops[lind] = run.p.pos[-1, top].mean() - z_top
