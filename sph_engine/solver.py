@@ -127,6 +127,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         link.pose() -> (x, R, v, w)   CG position, rotation, CG velocity, angular velocity in
                                       the SPH dimension (2D: w has one entry)
         link.advance(wrench, dt, t)   fluid wrench of step k (about the CG, world) -> pose k+1
+        link.wait()                   optional: block until pose k+1 is in (a remote body
+                                      answers while the fluid's stability guard runs)
         link.surface_probe()          optional: (xy, radius, exclude box) of a free-surface probe
         link.observe_surface(k, t, z) optional: receives that level each step
         link.deep_inside(local)       optional: mask of body-axes points (dim, M) deeper than
@@ -395,14 +397,22 @@ def end_step(run: Run, dt: float) -> None:
         damp_zone(p.pos, p.vel, p.kind, *run.damping, dt)
         if run.history and run.history[0].size:
             damp_zone(p.pos, run.history[0], p.kind, *run.damping, dt)
+    poses = [b.pose() for b in run.bodies]  # pose n: what the guard checks against
     if run.bodies:
         couple_bodies(run, dt)
-        place_bodies(run)
     run.t_last = run.t
     run.t += dt
     run.step += 1
     run.dt = dt
-    check(run)
+    # the guard (~10 % of a step with a body) runs while a remote body integrates: it needs
+    # only the fluid and pose n, so the exchange hides behind it (and both paths agree)
+    check(run, poses)
+    if run.bodies:
+        for b in run.bodies:
+            wait = getattr(b, "wait", None)
+            if wait is not None:
+                wait()
+        place_bodies(run)
 
 
 def step_symplectic(run: Run) -> float:
@@ -444,13 +454,14 @@ def step(run: Run) -> float:
     return step_symplectic(run) if run.opts.integrator == "symplectic" else step_single(run)
 
 
-def check(run: Run) -> None:
-    """Stability guard: stop with a diagnostic naming step, particle and likely cause."""
+def check(run: Run, poses=None) -> None:
+    """Stability guard: stop with a diagnostic naming step, particle and likely cause. poses:
+    each body's (x, R, ...) to test tunnelling against (default: its current pose)."""
     o, p = run.opts, run.p
     lo_r, hi_r = o.rho_bounds[0] * o.rho0, o.rho_bounds[1] * o.rho0
     if count_bad(p.pos, p.vel, p.rho, p.kind, lo_r, hi_r, run.lo, run.hi, run.fluid_lo,
                  run.fluid_hi) == 0:
-        check_tunnelling(run)
+        check_tunnelling(run, poses)
         return
     finite = np.isfinite(p.rho) & np.all(np.isfinite(p.pos), 0) & np.all(np.isfinite(p.vel), 0)
     where = f"step {run.step}, t = {run.t:.6g} s (dt = {run.dt:.3e} s, set by {run.dt_limit})"
@@ -489,20 +500,20 @@ def check(run: Run) -> None:
         f"{'compression beyond weak compressibility (c0 too low for the impact speed)' if rel[i] > 1 else 'tension/cavitation (a particle pulled away from a wall or free surface; try density diffusion)'}.{forced}")
 
 
-def check_tunnelling(run: Run) -> None:
+def check_tunnelling(run: Run, poses=None) -> None:
     """Stop when fluid has got deeper than dp/2 into a body: past the centres of its outer
     particle layer, so through the boundary. Only links that offer a cheap exact test
     (`deep_inside`, from analytic shapes) are checked each step; mesh bodies are watched by the
     monitors at each output instead."""
     p = run.p
     fluid = None
-    for b in run.bodies:
+    for ib, b in enumerate(run.bodies):
         deep_inside = getattr(b, "deep_inside", None)
         if deep_inside is None:
             continue
         if fluid is None:
             fluid = p.kind == FLUID
-        x, rot, _, _ = b.pose()
+        x, rot, _, _ = poses[ib] if poses is not None else b.pose()
         local = rot.T @ (p.pos[:, fluid] - np.asarray(x)[:, None])
         deep = deep_inside(local)
         if deep.any():

@@ -23,8 +23,8 @@ from .participant import serve
 
 
 class RemoteBody:
-    """BodyLink over Zenoh: advance() publishes the loads of step k and blocks until the body
-    service answers with the state of step k+1."""
+    """BodyLink over Zenoh: advance() publishes the loads of step k; wait() blocks until the
+    body service answers with the state of step k+1 (the solver runs its guard in between)."""
 
     def __init__(self, geometry, dim, inbox, loads_pub, deadline_s, first_deadline_s,
                  surface_pub=None, probe=None, k0=0, schedule=None):
@@ -69,6 +69,8 @@ class RemoteBody:
                                                   moment=schemas.vec3(mo), source="sph", dt=dt,
                                                   checkpoint=cut)))
         self.k += 1
+
+    def wait(self):
         self.receive(self.deadline_s)
 
 
