@@ -1,0 +1,108 @@
+"""Error against run time on the 2D dam break, PySPH and ours side by side (issue 17).
+
+PySPH's own `dam_break_2d` example (its WCSPH scheme, as shipped: water column 1 m x 2 m, 4 m
+tank) and our `dam-break-2d` scene (Martin & Moyce's 1 m x 2 m column) both to t = 0.75 s at
+the same particle spacing, alternately (A B A B), each on the same number of threads. For each:
+the solver's wall time (PySPH's "Run took", our stepping time; compilation apart) and the
+surge front's signed error against Martin & Moyce (1952) at T = t sqrt(2 g / a) = 2, the
+validation's `lead T=2`, from the same reference data and the same interpolation (PySPH's
+front is the `x_max` its post-processing writes, every output). Our variants run in the same
+rounds (--ours integrator/neighbours ...).
+
+    python benchmarks/pysph_dam_break_2d.py                        # dx 0.03 and 0.02, 1 round
+    python benchmarks/pysph_dam_break_2d.py --dx 0.03 0.02 --rounds 2 \
+        --ours symplectic/cell-list verlet/verlet-list --json
+
+PySPH is the environment benchmarks/pysph_peer.py builds (once, under benchmarks/.cache).
+"""
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+T_END = 0.75  # [s], both codes
+
+
+def lead_at_t2(T, Z) -> float:
+    """Signed front error at the reference point nearest T = 2 (services/validation/fluid.py)."""
+    from services.validation.fluid import DAM_T2, dam_break_error
+    _, rel, t_ref, _ = dam_break_error(np.asarray(T), np.asarray(Z))
+    return float(rel[np.argmin(np.abs(t_ref - DAM_T2))])
+
+
+def run_pysph(py: Path, dx: float, threads: int) -> dict:
+    with tempfile.TemporaryDirectory(prefix="pysph-db2d-") as out:
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+        r = subprocess.run([str(py), "-m", "pysph.examples.dam_break_2d", "--dx", str(dx),
+                            "--tf", str(T_END), "--openmp", "--pfreq", "20", "-d", out],
+                           capture_output=True, text=True, env=env, cwd=out)
+        text = r.stdout + r.stderr
+        took = re.search(r"Run took:\s*([0-9.eE+-]+)\s*secs", text)
+        steps = re.search(r"(\d+)\s+(?:iterations|steps)", text)
+        res = Path(out) / "results.npz"  # written before its plot (which needs matplotlib)
+        if took is None or not res.is_file():
+            raise RuntimeError(f"PySPH dam_break_2d failed ({r.returncode}): {text[-2000:]}")
+        d = np.load(res)
+        T, Z = d["t"], d["x_max"]  # T = t sqrt(2 g / a), Z = front / a with a = 1 m
+    return {"code": "pysph", "dx": dx, "run_s": float(took.group(1)),
+            "steps": int(steps.group(1)) if steps else None, "lead_at_T2": round(lead_at_t2(T, Z), 4)}
+
+
+def run_ours(dx: float, variant: str) -> dict:
+    from services.validation.common import case_scene
+    from services.validation.fluid import front_history
+    integ, nb = variant.split("/")
+    scene = case_scene("dam-break-2d", dx, {"sph.integrator": integ, "sph.neighbours": nb})
+    run, compile_s, T, Z = front_history(scene, quiet=True)
+    return {"code": f"ditchsim {variant}", "dx": dx, "run_s": round(run.wall_s, 3),
+            "steps": run.step, "compile_s": round(compile_s, 2),
+            "lead_at_T2": round(lead_at_t2(T, Z), 4)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, nargs="+", default=[0.03, 0.02])
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
+    ap.add_argument("--ours", nargs="+", default=["symplectic/cell-list", "verlet/verlet-list"],
+                    help="our variants, integrator/neighbours")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    for v in args.ours:
+        if v.count("/") != 1:
+            ap.error(f"--ours {v!r}: expected integrator/neighbours, e.g. verlet/verlet-list")
+    os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
+    from pysph_peer import pysph_python
+    py = pysph_python()
+    rows = []
+    for rnd in range(args.rounds):
+        for dx in args.dx:
+            rows.append(dict(run_pysph(py, dx, args.threads), round=rnd + 1))
+            for v in args.ours:
+                rows.append(dict(run_ours(dx, v), round=rnd + 1))
+    if args.json:
+        print(json.dumps({"benchmark": "dam-break-2d error vs run time", "t_end": T_END,
+                          "threads": args.threads, "runs": rows}))
+        return 0
+    print(f"2D dam break to t = {T_END} s, {args.threads} threads, alternating; lead = signed "
+          f"front error against Martin & Moyce at T = 2")
+    print(f"{'round':>5} {'dx':>6} {'code':>34} {'steps':>7} {'run s':>8} {'lead T=2':>9}")
+    for r in rows:
+        print(f"{r['round']:>5} {r['dx']:>6g} {r['code']:>34} {r['steps'] or '':>7} "
+              f"{r['run_s']:>8.2f} {r['lead_at_T2']:>+9.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
