@@ -40,18 +40,26 @@ def lead_at_t2(T, Z) -> float:
     return float(rel[np.argmin(np.abs(t_ref - DAM_T2))])
 
 
-def run_pysph(py: Path, dx: float, threads: int) -> dict:
+def run_pysph(py: Path, dx: float, threads: int, timeout: float) -> dict:
     with tempfile.TemporaryDirectory(prefix="pysph-db2d-") as out:
         env = dict(os.environ, OMP_NUM_THREADS=str(threads))
-        r = subprocess.run([str(py), "-m", "pysph.examples.dam_break_2d", "--dx", str(dx),
-                            "--tf", str(T_END), "--openmp", "--pfreq", "20", "-d", out],
-                           capture_output=True, text=True, env=env, cwd=out)
+        try:
+            r = subprocess.run([str(py), "-m", "pysph.examples.dam_break_2d", "--dx", str(dx),
+                                "--tf", str(T_END), "--openmp", "--pfreq", "20", "-d", out],
+                               capture_output=True, text=True, env=env, cwd=out, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            log = Path(out) / "dam_break_2d.log"
+            last = log.read_text().strip().splitlines()[-1] if log.is_file() else ""
+            return {"code": "pysph", "dx": dx, "run_s": None, "steps": None, "lead_at_T2": None,
+                    "failed": f"not done in {timeout:g} s; its log's last line: {last[-160:]}"}
         text = r.stdout + r.stderr
         took = re.search(r"Run took:\s*([0-9.eE+-]+)\s*secs", text)
         steps = re.search(r"(\d+)\s+(?:iterations|steps)", text)
         res = Path(out) / "results.npz"  # written before its plot (which needs matplotlib)
-        if took is None or not res.is_file():
-            raise RuntimeError(f"PySPH dam_break_2d failed ({r.returncode}): {text[-2000:]}")
+        if took is None or not res.is_file():  # a crash (PySPH 1.0b2 segfaults at some dx)
+            tail = " | ".join(text.strip().splitlines()[-2:])[-200:]
+            return {"code": "pysph", "dx": dx, "run_s": None, "steps": None, "lead_at_T2": None,
+                    "failed": f"exit {r.returncode}: {tail}"}
         d = np.load(res)
         T, Z = d["t"], d["x_max"]  # T = t sqrt(2 g / a), Z = front / a with a = 1 m
     return {"code": "pysph", "dx": dx, "run_s": float(took.group(1)),
@@ -77,6 +85,8 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
     ap.add_argument("--ours", nargs="+", default=["symplectic/cell-list", "verlet/verlet-list"],
                     help="our variants, integrator/neighbours")
+    ap.add_argument("--pysph-timeout", type=float, default=300.0,
+                    help="seconds before a PySPH run counts as failed (a collapsing dt)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     for v in args.ours:
@@ -88,7 +98,7 @@ def main(argv=None) -> int:
     rows = []
     for rnd in range(args.rounds):
         for dx in args.dx:
-            rows.append(dict(run_pysph(py, dx, args.threads), round=rnd + 1))
+            rows.append(dict(run_pysph(py, dx, args.threads, args.pysph_timeout), round=rnd + 1))
             for v in args.ours:
                 rows.append(dict(run_ours(dx, v), round=rnd + 1))
     if args.json:
@@ -99,6 +109,9 @@ def main(argv=None) -> int:
           f"front error against Martin & Moyce at T = 2")
     print(f"{'round':>5} {'dx':>6} {'code':>34} {'steps':>7} {'run s':>8} {'lead T=2':>9}")
     for r in rows:
+        if r.get("failed"):
+            print(f"{r['round']:>5} {r['dx']:>6g} {r['code']:>34}  FAILED: {r['failed']}")
+            continue
         print(f"{r['round']:>5} {r['dx']:>6g} {r['code']:>34} {r['steps'] or '':>7} "
               f"{r['run_s']:>8.2f} {r['lead_at_T2']:>+9.4f}")
     return 0
