@@ -82,18 +82,12 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dx", type=float, nargs="+", default=[0.03, 0.02])
     ap.add_argument("--rounds", type=int, default=1)
-    ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
-    ap.add_argument("--ours", nargs="+", default=["symplectic/cell-list", "verlet/verlet-list"],
-                    help="our variants, integrator/neighbours")
     ap.add_argument("--pysph-timeout", type=float, default=300.0,
                     help="seconds before a PySPH run counts as failed (a collapsing dt)")
-    ap.add_argument("--json", action="store_true")
+    from pysph_peer import add_side_by_side_arguments, check_side_by_side_arguments, pysph_python
+    add_side_by_side_arguments(ap, ["symplectic/cell-list", "verlet/verlet-list"])
     args = ap.parse_args(argv)
-    for v in args.ours:
-        if v.count("/") != 1:
-            ap.error(f"--ours {v!r}: expected integrator/neighbours, e.g. verlet/verlet-list")
-    os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
-    from pysph_peer import pysph_python
+    check_side_by_side_arguments(ap, args)
     py = pysph_python()
     rows = []
     for rnd in range(args.rounds):

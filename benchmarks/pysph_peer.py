@@ -98,21 +98,31 @@ def run_ours(dx: float, steps: int, variant: str = "symplectic/cell-list") -> di
             "peak_bytes_per_particle": row["peak_bytes_per_particle"]}
 
 
+def add_side_by_side_arguments(ap, default_ours) -> None:
+    """The options every PySPH-against-ours driver takes: --threads, --ours, --json."""
+    ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
+    ap.add_argument("--ours", nargs="+", default=list(default_ours),
+                    help="our variants, integrator/neighbours, each run in every round")
+    ap.add_argument("--json", action="store_true")
+
+
+def check_side_by_side_arguments(ap, args) -> None:
+    """--ours well formed; our processes on --threads threads."""
+    for v in args.ours:
+        if v.count("/") != 1:
+            ap.error(f"--ours {v!r}: expected integrator/neighbours, e.g. verlet/verlet-list")
+    os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dx", type=float, default=0.02)
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--rounds", type=int, default=2, help="A B pairs (after one warm-up each)")
-    ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
-    ap.add_argument("--ours", nargs="+", default=["symplectic/cell-list"],
-                    help="our variants, integrator/neighbours, each run in every round")
-    ap.add_argument("--json", action="store_true")
+    add_side_by_side_arguments(ap, ["symplectic/cell-list"])
     args = ap.parse_args(argv)
-    for v in args.ours:
-        if v.count("/") != 1:
-            ap.error(f"--ours {v!r}: expected integrator/neighbours, e.g. verlet/verlet-list")
-    os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
+    check_side_by_side_arguments(ap, args)
     py = pysph_python()
     run_pysph(py, args.dx, 2, args.threads)   # warm-up: PySPH compiles its kernels
     for v in args.ours:
