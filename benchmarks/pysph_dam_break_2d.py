@@ -3,11 +3,14 @@
 PySPH's own `dam_break_2d` example (its WCSPH scheme, as shipped: water column 1 m x 2 m, 4 m
 tank) and our `dam-break-2d` scene (Martin & Moyce's 1 m x 2 m column) both to t = 0.75 s at
 the same particle spacing, alternately (A B A B), each on the same number of threads. For each:
-the solver's wall time (PySPH's "Run took", our stepping time; compilation apart) and the
-surge front's signed error against Martin & Moyce (1952) at T = t sqrt(2 g / a) = 2, the
-validation's `lead T=2`, from the same reference data and the same interpolation (PySPH's
-front is the `x_max` its post-processing writes, every output). Our variants run in the same
-rounds (--ours integrator/neighbours ...).
+the solver's wall time (PySPH's "Run took" of a run with its output off, as our stepping time
+leaves our outputs out; compilation apart) and the surge front's signed error against Martin &
+Moyce (1952) at T = t sqrt(2 g / a) = 2, the validation's `lead T=2`, from the same reference
+data and interpolation. PySPH's front is the `x_max` its post-processing writes (a second run,
+output every 20 iterations); its wall particles' inner row is at x = 0 and its fluid starts one
+dx from it, so `lead T=2 (face)` also gives it measured from the wall face at dx/2 (ours is
+measured from our wall face; PySPH's column is 1 + dx wide as shipped). Our variants run in the
+same rounds (--ours integrator/neighbours ...).
 
     python benchmarks/pysph_dam_break_2d.py                        # dx 0.03 and 0.02, 1 round
     python benchmarks/pysph_dam_break_2d.py --dx 0.03 0.02 --rounds 2 \
@@ -40,30 +43,45 @@ def lead_at_t2(T, Z) -> float:
     return float(rel[np.argmin(np.abs(t_ref - DAM_T2))])
 
 
-def run_pysph(py: Path, dx: float, threads: int, timeout: float) -> dict:
+def pysph_once(py: Path, dx: float, threads: int, timeout: float, output: bool):
+    """(run seconds, (T, Z) or None, iterations or None, failure text or None)."""
     with tempfile.TemporaryDirectory(prefix="pysph-db2d-") as out:
         env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+        cmd = [str(py), "-m", "pysph.examples.dam_break_2d", "--dx", str(dx), "--tf", str(T_END),
+               "--openmp", "-d", out] + (["--pfreq", "20"] if output else ["--disable-output"])
+        log = Path(out) / "dam_break_2d.log"
         try:
-            r = subprocess.run([str(py), "-m", "pysph.examples.dam_break_2d", "--dx", str(dx),
-                                "--tf", str(T_END), "--openmp", "--pfreq", "20", "-d", out],
-                               capture_output=True, text=True, env=env, cwd=out, timeout=timeout)
+            r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=out,
+                               timeout=timeout)
         except subprocess.TimeoutExpired:
-            log = Path(out) / "dam_break_2d.log"
-            last = log.read_text().strip().splitlines()[-1] if log.is_file() else ""
-            return {"code": "pysph", "dx": dx, "run_s": None, "steps": None, "lead_at_T2": None,
-                    "failed": f"not done in {timeout:g} s; its log's last line: {last[-160:]}"}
+            lines = log.read_text().strip().splitlines() if log.is_file() else []
+            return None, None, None, (f"not done in {timeout:g} s; its log's last line: "
+                                      f"{lines[-1][-160:] if lines else '(none)'}")
         text = r.stdout + r.stderr
         took = re.search(r"Run took:\s*([0-9.eE+-]+)\s*secs", text)
-        steps = re.search(r"(\d+)\s+(?:iterations|steps)", text)
+        its = re.findall(r"iteration (\d+)", log.read_text()) if log.is_file() else []
         res = Path(out) / "results.npz"  # written before its plot (which needs matplotlib)
-        if took is None or not res.is_file():  # a crash (PySPH 1.0b2 segfaults at some dx)
+        if took is None or (output and not res.is_file()):  # a crash (1.0b2 segfaults at some dx)
             tail = " | ".join(text.strip().splitlines()[-2:])[-200:]
-            return {"code": "pysph", "dx": dx, "run_s": None, "steps": None, "lead_at_T2": None,
-                    "failed": f"exit {r.returncode}: {tail}"}
-        d = np.load(res)
-        T, Z = d["t"], d["x_max"]  # T = t sqrt(2 g / a), Z = front / a with a = 1 m
-    return {"code": "pysph", "dx": dx, "run_s": float(took.group(1)),
-            "steps": int(steps.group(1)) if steps else None, "lead_at_T2": round(lead_at_t2(T, Z), 4)}
+            return None, None, None, f"exit {r.returncode}: {tail}"
+        front = None
+        if output:
+            d = np.load(res)
+            front = (d["t"], d["x_max"])  # T = t sqrt(2 g / a), Z = x_max / a with a = 1 m
+        return float(took.group(1)), front, int(its[-1]) if its else None, None
+
+
+def run_pysph(py: Path, dx: float, threads: int, timeout: float) -> dict:
+    """PySPH's dam_break_2d: timed with its output off, its front from a run with output."""
+    secs, _, _, failed = pysph_once(py, dx, threads, timeout, output=False)
+    if failed is None:
+        _, (T, Z), its, failed = pysph_once(py, dx, threads, timeout, output=True)
+    if failed is not None:
+        return {"code": "pysph", "dx": dx, "run_s": None, "steps": None, "lead_at_T2": None,
+                "failed": failed}
+    return {"code": "pysph", "dx": dx, "run_s": secs, "steps": its,
+            "lead_at_T2": round(lead_at_t2(T, Z), 4),
+            "lead_at_T2_face": round(lead_at_t2(T, Z - 0.5 * dx), 4)}
 
 
 def run_ours(dx: float, variant: str) -> dict:
@@ -94,20 +112,27 @@ def main(argv=None) -> int:
         for dx in args.dx:
             rows.append(dict(run_pysph(py, dx, args.threads, args.pysph_timeout), round=rnd + 1))
             for v in args.ours:
-                rows.append(dict(run_ours(dx, v), round=rnd + 1))
+                try:
+                    rows.append(dict(run_ours(dx, v), round=rnd + 1))
+                except Exception as e:  # one variant's failure is a row, the others go on
+                    rows.append({"code": f"ditchsim {v}", "dx": dx, "round": rnd + 1,
+                                 "failed": f"{type(e).__name__}: {e}"[:300]})
     if args.json:
         print(json.dumps({"benchmark": "dam-break-2d error vs run time", "t_end": T_END,
                           "threads": args.threads, "runs": rows}))
         return 0
     print(f"2D dam break to t = {T_END} s, {args.threads} threads, alternating; lead = signed "
           f"front error against Martin & Moyce at T = 2")
-    print(f"{'round':>5} {'dx':>6} {'code':>34} {'steps':>7} {'run s':>8} {'lead T=2':>9}")
+    print(f"{'round':>5} {'dx':>6} {'code':>34} {'steps':>7} {'run s':>8} {'lead T=2':>9} "
+          f"{'(face)':>8}")
     for r in rows:
         if r.get("failed"):
             print(f"{r['round']:>5} {r['dx']:>6g} {r['code']:>34}  FAILED: {r['failed']}")
             continue
+        face = r.get("lead_at_T2_face")
         print(f"{r['round']:>5} {r['dx']:>6g} {r['code']:>34} {r['steps'] or '':>7} "
-              f"{r['run_s']:>8.2f} {r['lead_at_T2']:>+9.4f}")
+              f"{r['run_s']:>8.2f} {r['lead_at_T2']:>+9.4f} "
+              f"{'' if face is None else format(face, '+8.4f'):>8}")
     return 0
 
 

@@ -6,7 +6,8 @@ minutes on 2 cores), then runs PySPH's own `dam_break_3d` example and our `dam-b
 the same dx for the same number of steps, alternately (A B A B ...), each on the same number of
 threads, after one warm-up run of each (PySPH generates and compiles its kernels, numba loads or
 fills its cache). Prints the particle-steps per second of each round and the ratio of the
-medians, for all particles and for the fluid ones (PySPH's boundary has fewer layers). PySPH's
+median of the per-round ratios, for all particles and for the fluid ones (the two codes' walls
+differ: PySPH's dam_break_3d has 62,348 non-fluid particles at dx 0.02, ours 60,820). PySPH's
 EPEC integrator and our symplectic default do two force evaluations per step; --ours runs other
 variants of ours in the same rounds (integrator/neighbours), e.g. the Verlet integrator (one
 evaluation per step, as DualSPHysics) with the Verlet list.
