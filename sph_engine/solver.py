@@ -126,7 +126,8 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         link.geometry                 BodyParticles (body-frame offsets, normals, first pid)
         link.pose() -> (x, R, v, w)   CG position, rotation, CG velocity, angular velocity in
                                       the SPH dimension (2D: w has one entry)
-        link.advance(wrench, dt, t)   fluid wrench of step k (about the CG, world) -> pose k+1
+        link.advance(wrench, dt, t)   fluid wrench of step k (about the CG, world); pose()
+                                      is pose k+1 after it (or after wait(), if the link has it)
         link.wait()                   optional: block until pose k+1 is in (a remote body
                                       answers while the fluid's stability guard runs)
         link.surface_probe()          optional: (xy, radius, exclude box) of a free-surface probe
@@ -388,8 +389,9 @@ def shift_particles(run: Run, dt: float) -> None:
 
 
 def end_step(run: Run, dt: float) -> None:
-    """What every scheme does last: particle shifting, the damping zone, the bodies take the
-    loads of the last evaluation and move, the clocks, the stability guard."""
+    """What every scheme does last: particle shifting, the damping zone, the loads of the last
+    evaluation out to the bodies, the clocks, the stability guard (against each body's pose
+    before the loads), the new poses in (link.wait) and the body particles to them."""
     p = run.p
     if run.opts.shifting != "none":
         shift_particles(run, dt)

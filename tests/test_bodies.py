@@ -150,3 +150,34 @@ def test_body_scene_errors():
                                       "fixed": ["yaw"]}]}, "t")
     with pytest.raises(SceneError, match="does not fit"):
         parse_scene(base | {"body": [{"size": [0.2, 0.2], "center": [1.95, 1.5], "density": 500}]}, "t")
+
+
+def test_the_guard_runs_between_the_loads_and_the_new_pose():
+    """end_step: loads out (advance), the stability guard against the pose before them, then
+    wait() for the new pose, then the body particles placed: the order that lets a remote body
+    integrate while the fluid is checked, the same for a link with and without wait()."""
+    from sph_engine import solver
+    from services.assemble.run import build_run
+    from services.scene import load_scene
+    run = build_run(load_scene("floating-cube-2d", {"sph.dp": 0.5}))
+    link = run.bodies[0]
+    calls = []
+    advance, place = link.advance, solver.place_bodies
+    link.advance = lambda *a: (calls.append("advance"), advance(*a))[1]
+    link.wait = lambda: calls.append("wait")
+    before = link.pose()
+    seen = []
+    check = solver.check
+
+    def spy_check(r, poses=None):
+        calls.append("check")
+        seen.append(poses)
+        return check(r, poses)
+    try:
+        solver.check = spy_check
+        solver.place_bodies = lambda r: (calls.append("place"), place(r))[1]
+        solver.end_step(run, 1e-4)
+    finally:
+        solver.check, solver.place_bodies = check, place
+    assert calls == ["advance", "check", "wait", "place"]
+    assert np.array_equal(seen[0][0][0], before[0])  # the guard saw pose n

@@ -158,3 +158,4 @@ def test_a_checkpoint_between_two_builds_resumes_bit_for_bit():
     shuffled = dict(arrays, list_ref=arrays["list_ref"][:, ::-1].copy())
     with pytest.raises(CheckpointError, match="Verlet-list positions"):
         restore_fluid(build_run(load_scene("dam-break-2d", over)), shuffled, dict(info))
+

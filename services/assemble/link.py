@@ -9,6 +9,7 @@ The SPH loop talks to each body through a `BodyLink` (sph_engine/solver.py, `pre
                                    out-of-plane axis, counter-clockwise in the (x, z) plane)
     link.advance(wrench, dt, t)    fluid wrench of step k (2D: fx, fz, m; 3D: fx, fy, fz,
                                    mx, my, mz; moment about the CG, world frame) -> pose k+1
+                                   (a remote link has it after its optional wait())
 
 `InProcessBody` calls the rigid_body library once per SPH step (serial explicit coupling). The
 co-simulation service replaces it by a link that exchanges the same quantities over Zenoh.
