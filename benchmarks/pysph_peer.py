@@ -130,8 +130,8 @@ def main(argv=None) -> int:
         run_ours(args.dx, 2, v)               # warm-up: numba's cache
     rows = []
     for i in range(args.rounds):
-        a = run_pysph(py, args.dx, args.steps, args.threads)
-        for v in args.ours:
+        for v in args.ours:  # A B1 A B2 ...: each of ours right after a PySPH run of its own
+            a = run_pysph(py, args.dx, args.steps, args.threads)
             b = run_ours(args.dx, args.steps, v)
             rows.append({"round": i + 1, "pysph": a, "ditchsim": b,
                          "ratio": round(b["particle_steps_per_s"] / a["particle_steps_per_s"], 2),
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
         print(json.dumps(res))
         return 0
     print(f"3D dam break, dx = {args.dx:g}, {args.steps} steps, {args.threads} threads, "
-          f"alternating PySPH / ditchsim (each of ours after the PySPH run of its round)")
+          f"alternating PySPH / ditchsim (each of ours right after a PySPH run)")
     print(f"{'round':>5} {'ours':>24} {'PySPH N (fluid)':>17} {'p-steps/s':>10} "
           f"{'ours N (fluid)':>17} {'p-steps/s':>10} {'ratio':>6} {'fluid ratio':>11} {'B/part':>7}")
     for r in rows:
