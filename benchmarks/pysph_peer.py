@@ -140,7 +140,8 @@ def main(argv=None) -> int:
     med = {}
     for v in args.ours:
         mine = [r for r in rows if r["ditchsim"]["variant"] == v]
-        med[v] = {k: statistics.median(r[k] for r in mine) for k in ("ratio", "fluid_ratio")}
+        med[v] = {k: round(statistics.median(r[k] for r in mine), 2)
+                  for k in ("ratio", "fluid_ratio")}
     res = {"dx": args.dx, "steps": args.steps, "threads": args.threads, "rounds": rows,
            "median_ratios": med}
     if args.json:
