@@ -23,6 +23,7 @@ from numba import njit, prange
 
 from .kernels import kernel_wf
 from .kinds import BODY, FLUID, WALL
+from .neighbours import row_span
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient, repulsive_epsilon,
                     repulsive_force, xsph_coefficient)
@@ -214,13 +215,7 @@ def make_interaction(scheme: Scheme):
                 elif LIST:  # the list keeps only pairs with fluid, in ascending order
                     j0, j1 = list_start[i], list_start[i + 1]
                 else:
-                    yy = cy + r % SPAN - R
-                    zz = cz + r // SPAN - R if DIM == 3 else cz
-                    if yy < 0 or yy >= ny or zz < 0 or zz >= ncell[2]:
-                        continue
-                    row = nx * (yy + ny * zz)
-                    j0 = cell_start[row + max(cx - R, 0)]
-                    j1 = cell_start[row + min(cx + R, nx - 1) + 1]
+                    j0, j1 = row_span(cell_start, cx, cy, cz, r, ncell, R, DIM)
                 for jj in range(j0, j1):
                     j = list_index[jj] if LIST else jj
                     r0 = xi0 - pos[0, j]
