@@ -109,6 +109,14 @@ def madsen_second_order(height: float, k: float, depth: float) -> float:
                                            - 2.0 / piston_ratio(kd))
 
 
+def first_order_free_harmonic(height: float, k: float, depth: float, g: float) -> float:
+    """Amplitude of the free second harmonic a first-order piston makes (Madsen 1971): the wave
+    his second-order term radiates, with the opposite sign, i.e. the 2 omega piston ratio times
+    that term (the progressive part; the evanescent modes decay within a few depths)."""
+    k2 = wavenumber(2.0 * angular_frequency(k, depth, g), depth, g)
+    return abs(madsen_second_order(height, k, depth)) * piston_ratio(k2 * depth)
+
+
 class RegularWave(NamedTuple):
     """A regular wave in water of depth `depth`: height H [m], period T [s], wavelength L [m]."""
     height: float

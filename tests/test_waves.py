@@ -50,6 +50,15 @@ def test_second_order_terms():
     shallow = wv.regular_wave(0.05, 0.5, G, period=4.0)
     assert 0 < mid < 1e-3
     assert wv.madsen_second_order(0.05, shallow.k, 0.5) > 10 * mid * (0.05 / 0.14132) ** 2
+    # the free wave a first-order piston makes: Madsen's term times the piston ratio at 2 omega,
+    # written out here with the dispersion relation solved by scipy
+    from scipy.optimize import brentq
+    m1 = lambda kh: 2 * (math.cosh(2 * kh) - 1) / (math.sinh(2 * kh) + 2 * kh)
+    madsen = w.height ** 2 / (32 * 0.5) * (3 * math.cosh(kd) / math.sinh(kd) ** 3 - 2 / m1(kd))
+    k2 = brentq(lambda k: G * k * math.tanh(0.5 * k) - (2 * w.omega) ** 2, 1e-3, 100.0)
+    assert wv.first_order_free_harmonic(w.height, w.k, w.depth, G) == pytest.approx(
+        madsen * m1(0.5 * k2), rel=1e-9)
+    assert 0.4e-3 < madsen * m1(0.5 * k2) < 0.5e-3  # 0.45 mm: a tenth of what the flume shows
 
 
 def test_sea_state_mapping_gives_the_papers_wave():
@@ -188,6 +197,8 @@ def test_gauge_analysis_recovers_a_synthetic_train():
     assert a["reflection"] == pytest.approx(refl, rel=1e-6)
     assert a["second_bound"] == pytest.approx(0.012, rel=1e-6)
     assert a["second_free"] == pytest.approx(0.003, rel=1e-6)
+    # the free part's phase relative to the bound one: 0 - 2 x 0.4
+    assert a["second_free_phase"] == pytest.approx(-0.8, abs=1e-6)
     assert a["mean_level"] == pytest.approx(0.001, rel=1e-6)
 
 

@@ -80,12 +80,15 @@ def split(x, c, k0: float, fit_k: bool = True) -> Split:
 
 
 def second_harmonic(x, c2, k: float, k_free: float):
-    """|bound| and |free| second harmonics from the 2 omega amplitudes c2 (G,) at x: the bound
-    wave travels with 2k, the free one (made by the paddle) with its own k(2 omega)."""
+    """(|bound|, |free|, phase of the free part relative to the bound one [rad, -pi..pi]) of the
+    2 omega amplitudes c2 (G,) at x (from the paddle): the bound wave travels with 2k, the free
+    one (made by the paddle) with its own k(2 omega). The phase tells a paddle's spurious free
+    wave (pi for first-order generation, Madsen 1971) from one made otherwise."""
     x = np.asarray(x, float)
     a = np.stack([np.exp(2j * k * x), np.exp(1j * k_free * x)], axis=1)
     coef, *_ = np.linalg.lstsq(a, np.asarray(c2, complex), rcond=None)
-    return float(abs(coef[0])), float(abs(coef[1]))
+    phase = (np.angle(coef[1]) - np.angle(coef[0]) + math.pi) % (2 * math.pi) - math.pi
+    return float(abs(coef[0])), float(abs(coef[1])), float(phase)
 
 
 def zero_crossing_heights(t, eta):
@@ -118,7 +121,8 @@ def analyse(t, level, xs, wave: wv.RegularWave, t0: float, t1: float, xs2=None,
         xs2, c2 = xs, c[1]
     else:
         c2 = harmonics(ts, level2[sel], wave.omega, 2)[1][1] if len(xs2) else np.zeros(0)
-    bound, free = second_harmonic(xs2, c2, s.k, k2) if len(xs2) >= 3 else (math.nan, math.nan)
+    bound, free, free_phase = (second_harmonic(xs2, c2, s.k, k2) if len(xs2) >= 3
+                               else (math.nan, math.nan, math.nan))
     length = 2 * math.pi / s.k
     height = 2 * float(s.incident_at(xc))
     return {
@@ -131,6 +135,8 @@ def analyse(t, level, xs, wave: wv.RegularWave, t0: float, t1: float, xs2=None,
         "reflection": s.reflection(xc), "fit_residual": s.residual,
         "decay_per_wavelength": 1.0 - math.exp(-s.decay * wave.length),
         "second_bound": bound, "second_bound_theory": wv.bound_second_harmonic(wave.height, wave.k, wave.depth),
-        "second_free": free, "second_gauges": int(len(xs2)), "mean_level": float(np.mean(mean)),
+        "second_free": free, "second_free_phase": free_phase,
+        "second_free_madsen": wv.first_order_free_harmonic(wave.height, wave.k, wave.depth, wave.g),
+        "second_gauges": int(len(xs2)), "mean_level": float(np.mean(mean)),
         "window": (float(t0), float(t1)),
     }

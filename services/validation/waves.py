@@ -151,7 +151,9 @@ def _note(r):
             f"{100 * r['decay_per_wavelength']:.2f} %/L, reflection {100 * r['reflection']:.1f} %, "
             f"2nd harmonic bound {1e3 * r['second_bound']:.2f} mm (Stokes "
             f"{1e3 * r['second_bound_theory']:.2f}), free {1e3 * r['second_free']:.2f} mm "
-            f"(over the {r['second_gauges']} gauges it has reached), "
+            f"at {r['second_free_phase']:+.2f} rad from the bound one (a first-order piston's, "
+            f"Madsen: {1e3 * r['second_free_madsen']:.2f} mm at pi; over the "
+            f"{r['second_gauges']} gauges it has reached), "
             f"window t = {r['window'][0]:.2f}-{r['window'][1]:.2f} s, wall {r['wall_s']:.0f} s")
 
 
