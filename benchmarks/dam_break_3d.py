@@ -11,6 +11,7 @@ second and peak array memory per particle (tracemalloc: numpy buffers of the run
     python benchmarks/dam_break_3d.py --dp 0.02 --integrator symplectic verlet --repeat 2
                                                       # interleaved A B A B
     python benchmarks/dam_break_3d.py --dp 0.02 --neighbours cell-list verlet-list --repeat 2
+    python benchmarks/dam_break_3d.py --dp 0.02 --pair-loop gather pair-once --repeat 2
 
 Against PySPH: benchmarks/pysph_peer.py runs PySPH's dam_break_3d and this side by side
 (A B A B); a ratio to a stored figure would mean nothing on a machine whose speed drifts.
@@ -34,6 +35,8 @@ def main(argv=None) -> int:
                     help="sph.integrator values, run interleaved at each dp (A B A B)")
     ap.add_argument("--neighbours", nargs="+", default=["cell-list"],
                     help="sph.neighbours values, interleaved like the integrators")
+    ap.add_argument("--pair-loop", nargs="+", default=["auto"],
+                    help="sph.pair_loop values (gather, pair-once, auto), interleaved likewise")
     ap.add_argument("--repeat", type=int, default=1, help="rounds of the interleaved runs")
     args = ap.parse_args(argv)
     if args.cold:
@@ -44,11 +47,12 @@ def main(argv=None) -> int:
     from sph_engine.solver import advance
 
     rows = []
-    plan = [(dp, integ, nb) for dp in sorted(args.dp, reverse=True) for _ in range(args.repeat)
-            for integ in args.integrator for nb in args.neighbours]
-    for dp, integ, nb in plan:
+    plan = [(dp, integ, nb, loop) for dp in sorted(args.dp, reverse=True)
+            for _ in range(args.repeat) for integ in args.integrator for nb in args.neighbours
+            for loop in args.pair_loop]
+    for dp, integ, nb, loop in plan:
         scene = load_scene("dam-break-3d", {"sph.dp": dp, "sph.integrator": integ,
-                                            "sph.neighbours": nb})
+                                            "sph.neighbours": nb, "sph.pair_loop": loop})
         tracemalloc.start()
         run = build_run(scene)
         t0 = time.perf_counter()
@@ -62,6 +66,7 @@ def main(argv=None) -> int:
         ps = n * run.wall_steps / run.wall_s
         from sph_engine.kinds import FLUID
         rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
+                     "pair_loop": "pair-once" if scene.sph.pair_once else "gather",
                      "fluid_particles": int((run.p.kind == FLUID).sum()),
                      "list_builds": run.nlist.builds if run.nlist is not None else None,
                      "force_evaluations_per_step": scene.sph.force_evaluations, "particles": n, "steps": run.wall_steps,
@@ -77,10 +82,10 @@ def main(argv=None) -> int:
         return 0
     print(f"dam-break-3d, Wendland C2, h = 1.3 dp; {info['threads']} threads, "
           f"numba {info['numba']}, {'cold' if args.cold else 'warm'} JIT cache")
-    print(f"{'dp':>6} {'integrator':>19} {'neighbours':>11} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
+    print(f"{'dp':>6} {'integrator':>19} {'neighbours':>11} {'pair loop':>9} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
           f"{'p-steps/s':>11} {'ns/p-step':>9} {'B/particle':>10}")
     for r in rows:
-        print(f"{r['dp']:>6g} {r['integrator']:>19} {r['neighbours']:>11} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
+        print(f"{r['dp']:>6g} {r['integrator']:>19} {r['neighbours']:>11} {r['pair_loop']:>9} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
               f"{r['first_step_s']:>10.2f} {r['particle_steps_per_s']:>11,} "
               f"{r['ns_per_particle_step']:>9} {r['peak_bytes_per_particle']:>10}")
     return 0

@@ -89,6 +89,7 @@ class Scheme(NamedTuple):
     mdbc: bool = False  # boundary densities set from ghost nodes (mdbc.py), not by continuity
     correction: int = 0  # kernel correction L_i on every gradient: 0 none, 1 Shepard, 2 gradient
     shifting: bool = False  # sum grad C, div r and M for particle shifting (shifting.py)
+    pair_once: bool = False  # each pair evaluated once (pair_once.py), not from both sides
 
 
 def make_prm(h, alpha_kernel, support, c0, rho0, gamma, visc, delta, xsph_eps, gravity,
@@ -125,6 +126,10 @@ def fluid_near(cell_fluid, cx, cy, cz, nx, ny, nz, reach):
 
 @functools.lru_cache(maxsize=None)
 def make_interaction(scheme: Scheme):
+    """The pair loop of this scheme: interact(fields, cells, prm, out)."""
+    if scheme.pair_once:
+        from .pair_once import make_pair_once
+        return make_pair_once(scheme)
     DIM = scheme.dim
     KERNEL = scheme.kernel
     EQ19 = scheme.continuity == 1

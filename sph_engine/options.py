@@ -20,6 +20,9 @@ KERNEL_CORRECTIONS = {"none": 0, "shepard": 1, "gradient": 2}  # eq. 39; eqs. 40
 # particle shifting (shifting.py): Lind et al. 2012 (along the surface at and near a free surface),
 # the same with surface particles left in place (as DualSPHysics), or no surface treatment
 SHIFTING = {"none": 0, "lind": 1, "fickian": 2, "fixed-surface": 3}
+# the pair loop: "gather" (each pair from both sides, interaction.py), "pair-once" (each pair
+# once, both particles' shares: pair_once.py), "auto" (pair-once where every term has its form)
+PAIR_LOOPS = ("auto", "gather", "pair-once")
 INTEGRATORS = {"symplectic": 0, "verlet": 1, "leapfrog": 2, "semi-implicit-euler": 3}
 # Each integrator's own default Courant number. Symplectic, Verlet and leap-frog are stable at
 # DualSPHysics's 0.2. Semi-implicit Euler advances the density from the velocities at n, so the
@@ -70,6 +73,7 @@ class SPHOptions:
     neighbours: str = "cell-list"   # "cell-list", "verlet-list" (reused while no particle has
                                     # moved half the skin) or "all-pairs" (reference)
     neighbour_skin: float = 0.25    # Verlet list: skin beyond the support, in units of h
+    pair_loop: str = "auto"         # PAIR_LOOPS
     reach: int = 2                  # cell-list cells per kernel support: cells of side
                                     # support / 2 cut the pairs tested by ~1/3 (2D) to 2/5 (3D)
     cfl: Optional[float] = None     # Courant number of the variable dt; default per integrator
@@ -138,6 +142,24 @@ class SPHOptions:
     def support(self) -> float:
         """Kernel support radius [m]."""
         return support_factor(self.kernel_id) * self.h
+
+    @property
+    def gather_only(self) -> list:
+        """The scene keys of the chosen options the pair-once loop has no form for (the gather
+        loop then runs)."""
+        return [k for k, on in (
+            ("sph.neighbours", self.neighbours != "cell-list"),
+            ("boundary.method", self.ghost_boundary),
+            ("boundary.body", self.body_boundary == "repulsive"),
+            ("sph.kernel_correction", self.kernel_correction != "none"),
+            ("sph.viscosity", self.sps),
+            ("sph.xsph", self.xsph > 0.0),
+            ("sph.shifting", self.shifting != "none")) if on]
+
+    @property
+    def pair_once(self) -> bool:
+        """Evaluate each pair once (pair_once.py) rather than from both sides."""
+        return self.pair_loop != "gather" and not self.gather_only
 
     @property
     def verlet_list(self) -> bool:

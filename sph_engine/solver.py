@@ -41,7 +41,7 @@ def scheme_of(opts: SPHOptions) -> Scheme:
                   neighbours=NEIGHBOURS[opts.neighbours], body_bc=BODY_BC[opts.body_boundary],
                   reach=opts.reach, mdbc=opts.ghost_boundary,
                   correction=KERNEL_CORRECTIONS[opts.kernel_correction],
-                  shifting=opts.shifting != "none")
+                  shifting=opts.shifting != "none", pair_once=opts.pair_once)
 
 
 class StabilityError(RuntimeError):

@@ -24,7 +24,8 @@ def rates(run):
                                         "kernel": "cubic", "reach": 1}])
 def test_cell_list_equals_all_pairs_exactly(dim, extra):
     """Cells of side support (reach 1) or support / 2 (the default): the same sums bit for bit."""
-    run = small_tank(dim, dp=0.1 if dim == 3 else 0.05, jitter=0.3, **extra)
+    # the gather loop: the pair-once loop (test_pair_once.py) sums in another order
+    run = small_tank(dim, dp=0.1 if dim == 3 else 0.05, jitter=0.3, pair_loop="gather", **extra)
     cell = rates(run)
     ref_opts = dataclasses.replace(run.opts, neighbours="all-pairs")
     run.interact = make_interaction(scheme_of(ref_opts))

@@ -12,8 +12,8 @@ from typing import Optional
 import numpy as np
 
 from sph_engine.options import (BODY_BC, BOUNDARY_METHODS, CONTINUITY, DIFFUSION, FILTERS,
-                                INTEGRATORS, KERNEL_CORRECTIONS, KERNELS, NEIGHBOURS, SHIFTING, VISCOSITY,
-                                SPHOptions)
+                                INTEGRATORS, KERNEL_CORRECTIONS, KERNELS, NEIGHBOURS, PAIR_LOOPS,
+                                SHIFTING, VISCOSITY, SPHOptions)
 from sph_engine.particles import FILLS
 from sph_engine.shapes import SHAPES, ShapeError, pitch_rotation
 
@@ -39,7 +39,7 @@ _SPH_KEYS = {
     "sps_smagorinsky": (float, None), "sps_blin": (float, None),
     "kernel_correction": (str, tuple(KERNEL_CORRECTIONS)), "neighbour_skin": (float, None),
     "shifting": (str, tuple(SHIFTING)), "shifting_coefficient": (float, None),
-    "shifting_surface": (float, None),
+    "shifting_surface": (float, None), "pair_loop": (str, PAIR_LOOPS),
 }
 _POSITIVE = {"dp", "h_factor", "rho0", "gamma", "c0", "speed_max", "cfl", "dt_min", "dt_fixed",
              "end", "output_every", "nu", "shifting_surface"}
@@ -183,6 +183,10 @@ def parse_scene(data: dict, src: str = "<scene>") -> Scene:
         opts = SPHOptions(dim=dim, gravity=gravity, **sph)
     except TypeError as e:  # pragma: no cover - the key check above catches these
         raise _err(src, "sph", str(e)) from None
+    if opts.pair_loop == "pair-once" and opts.gather_only:
+        raise _err(src, "sph.pair_loop", "\"pair-once\" has no form for "
+                   f"{', '.join(opts.gather_only)} as chosen: use \"auto\" (the gather loop "
+                   "then runs) or \"gather\"")
 
     domain_top = _scalar(src, "domain_top", data.get("domain_top", 2.0 * size[-1]), float)
     if domain_top < size[-1]:
