@@ -85,10 +85,10 @@ def run_pysph(py: Path, dx: float, threads: int, timeout: float) -> dict:
 
 
 def run_ours(dx: float, variant: str) -> dict:
+    from pysph_peer import variant_keys
     from services.validation.common import case_scene
     from services.validation.fluid import front_history
-    integ, nb = variant.split("/")
-    scene = case_scene("dam-break-2d", dx, {"sph.integrator": integ, "sph.neighbours": nb})
+    scene = case_scene("dam-break-2d", dx, variant_keys(variant))
     run, compile_s, T, Z = front_history(scene, quiet=True)
     return {"code": f"ditchsim {variant}", "dx": dx, "run_s": round(run.wall_s, 3),
             "steps": run.step, "compile_s": round(compile_s, 2),

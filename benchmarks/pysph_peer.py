@@ -15,6 +15,7 @@ evaluation per step, as DualSPHysics) with the Verlet list.
     python benchmarks/pysph_peer.py                       # dx 0.02, 30 steps, 2 rounds
     python benchmarks/pysph_peer.py --dx 0.04 --steps 50 --rounds 3 --json
     python benchmarks/pysph_peer.py --ours symplectic/cell-list verlet/verlet-list
+    python benchmarks/pysph_peer.py --ours symplectic/cell-list/gather symplectic/cell-list
 
 A ratio against a stored figure means nothing on a machine whose speed drifts by 1.7x between
 hours; this measures both in the same window.
@@ -83,11 +84,13 @@ def run_pysph(py: Path, dx: float, steps: int, threads: int) -> dict:
 
 def run_ours(dx: float, steps: int, variant: str = "symplectic/cell-list") -> dict:
     """Our dam-break-3d (benchmarks/dam_break_3d.py) for `steps` steps after its warm-up step;
-    variant = "integrator/neighbours"."""
-    integ, nb = variant.split("/")
+    variant = "integrator/neighbours[/pair loop]" (variant_keys)."""
+    keys = variant_keys(variant)
     r = subprocess.run([sys.executable, str(HERE / "dam_break_3d.py"), "--dp", str(dx),
-                        "--steps", str(steps), "--integrator", integ, "--neighbours", nb,
-                        "--json"], capture_output=True, text=True, cwd=HERE.parent)
+                        "--steps", str(steps), "--integrator", keys["sph.integrator"],
+                        "--neighbours", keys["sph.neighbours"], "--pair-loop",
+                        keys["sph.pair_loop"], "--json"], capture_output=True, text=True,
+                       cwd=HERE.parent)
     if r.returncode != 0:
         raise RuntimeError(f"dam_break_3d.py failed: {r.stderr[-2000:]}")
     row = json.loads(r.stdout)["runs"][0]
@@ -99,19 +102,29 @@ def run_ours(dx: float, steps: int, variant: str = "symplectic/cell-list") -> di
             "peak_bytes_per_particle": row["peak_bytes_per_particle"]}
 
 
+def variant_keys(variant: str) -> dict:
+    """Scene keys of one of our variants, "integrator/neighbours[/pair loop]" (pair loop
+    "auto" when not given), e.g. symplectic/cell-list/gather."""
+    parts = variant.split("/")
+    return {"sph.integrator": parts[0], "sph.neighbours": parts[1],
+            "sph.pair_loop": parts[2] if len(parts) > 2 else "auto"}
+
+
 def add_side_by_side_arguments(ap, default_ours) -> None:
     """The options every PySPH-against-ours driver takes: --threads, --ours, --json."""
     ap.add_argument("--threads", type=int, default=int(os.environ.get("NUMBA_NUM_THREADS", 2)))
     ap.add_argument("--ours", nargs="+", default=list(default_ours),
-                    help="our variants, integrator/neighbours, each run in every round")
+                    help="our variants, integrator/neighbours[/pair loop], each run in "
+                         "every round")
     ap.add_argument("--json", action="store_true")
 
 
 def check_side_by_side_arguments(ap, args) -> None:
     """--ours well formed; our processes on --threads threads."""
     for v in args.ours:
-        if v.count("/") != 1:
-            ap.error(f"--ours {v!r}: expected integrator/neighbours, e.g. verlet/verlet-list")
+        if v.count("/") not in (1, 2):
+            ap.error(f"--ours {v!r}: expected integrator/neighbours[/pair loop], e.g. "
+                     f"verlet/verlet-list or symplectic/cell-list/gather")
     os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
 
 

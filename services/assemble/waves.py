@@ -13,13 +13,24 @@ from ..scene import Scene
 from ..scene.parse_waves import paddle_thickness
 
 
+def plate_size(scene: Scene) -> list:
+    """The paddle plate's size: as thick as the walls, the tank's width, and from the floor's
+    lowest wall layer to the tank's top. Reaching into the floor leaves no slit between the
+    sliding plate and the floor for fluid to be pressed into (a fluid particle went under the
+    plate's foot at 14 particles per wave height when the plate stood on the floor)."""
+    layers = scene.wall_layers
+    return ([paddle_thickness(scene.sph.dp, layers)] + list(scene.tank_size[1:-1])
+            + [scene.tank_size[-1] + layers * scene.sph.dp])
+
+
 def paddle(scene: Scene, first_pid: int):
     """(Particles of the paddle plate, its WaveMaker link). The plate spans the tank's width and
-    height, its face at waves.position; a flap's hinge is the face's foot on the floor."""
+    height (plate_size), its face at waves.position; a flap's hinge is the face's foot on the
+    floor."""
     w, o, dim = scene.waves, scene.sph, scene.dim
     layers = scene.wall_layers
-    thick = paddle_thickness(o.dp, layers)
-    size = [thick] + list(scene.tank_size[1:])
+    size = plate_size(scene)
+    thick = size[0]
     offsets, normals = box_surface(size, o.dp, layers=max(layers, 1) + int(max(size) / o.dp),
                                    fill=scene.boundary.fill)
     stroke = w.stroke()
@@ -27,7 +38,9 @@ def paddle(scene: Scene, first_pid: int):
     # started with waves in it, no ramp, a stroke series) rests X(0) behind (parse_waves: a flap
     # must start upright)
     x0 = stroke.at(0.0)[0] if w.maker == "piston" else 0.0
-    centre = np.array([w.position - 0.5 * thick - x0] + [0.5 * s for s in scene.tank_size[1:]])
+    below = layers * o.dp  # the plate's foot, under the floor's surface
+    centre = np.array([w.position - 0.5 * thick - x0] + [0.5 * s for s in scene.tank_size[1:-1]]
+                      + [0.5 * (scene.tank_size[-1] - below)])
     hinge = np.zeros(dim)
     hinge[0] = w.position
     geom = BodyParticles(offsets, normals, first_pid)
@@ -48,8 +61,7 @@ def paddle(scene: Scene, first_pid: int):
 def depth_of_paddle(scene: Scene, link) -> np.ndarray:
     """mDBC: each paddle particle's depth below the plate's surface along its normal."""
     from sph_engine.mdbc import box_depth
-    thick = paddle_thickness(scene.sph.dp, scene.wall_layers)
-    size = [thick] + list(scene.tank_size[1:])
+    size = plate_size(scene)
     return box_depth(link.geometry.offsets, link.geometry.normals, size)
 
 
