@@ -2,7 +2,8 @@
 
 Runs a fixed number of steps after a warm-up step (JIT compile or cache load, reported
 separately) at three resolutions, and prints particles, steps, wall seconds, particle-steps per
-second and peak array memory per particle (tracemalloc: numpy buffers of the run).
+second and peak array memory per particle (tracemalloc: numpy buffers of the run, from the
+build on; the modules are imported before it).
 
     python benchmarks/dam_break_3d.py                 # dp = 0.02 (~146k), 0.03, 0.04
     python benchmarks/dam_break_3d.py --steps 50 --dp 0.02
@@ -46,6 +47,9 @@ def main(argv=None) -> int:
     from services.assemble.run import build_run
     from sph_engine.solver import advance
 
+    # the modules a build imports (a fixed ~15-20 MB of code objects, not per particle) are
+    # loaded by a coarse build first, so tracemalloc's peak below is the run's own memory
+    build_run(load_scene("dam-break-3d", {"sph.dp": 0.1}))
     rows = []
     plan = [(dp, integ, nb, loop) for dp in sorted(args.dp, reverse=True)
             for _ in range(args.repeat) for integ in args.integrator for nb in args.neighbours

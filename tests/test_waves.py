@@ -8,6 +8,7 @@ import pytest
 
 from services.scene import SceneError, load_scene
 from sph_engine import waves as wv
+from sph_engine.kinds import WALL
 
 G = 9.81
 
@@ -337,6 +338,10 @@ def test_a_short_tank_run_makes_the_paddle_push_water(tmp_path):
     face = s.waves.position + stroke.at(run.t)[0]  # the plate, 3 layers thick, moved with X(t)
     assert run.p.pos[0, mine].max() == pytest.approx(face - 0.005, abs=1e-12)
     assert run.p.pos[0, mine].min() == pytest.approx(face - 0.025, abs=1e-12)
+    # its foot reaches the floor's lowest wall layer: no slit under the sliding plate
+    floor = run.p.pos[1, run.p.kind == WALL].min()
+    assert run.p.pos[1, mine].min() == pytest.approx(floor, abs=1e-12) and floor < 0
+    assert run.p.pos[1, mine].max() == pytest.approx(0.5 - 0.005, abs=1e-12)
     eta = surface_at(np.array([[0.4]]), run.p.pos, run.p.rho, run.p.mass, run.p.kind, s.sph)[0] - 0.3
     assert eta > 0.3 * stroke.amplitude  # the face advanced ~S/2 by t = T/4: water piled up
     # the water pushes back on the plate, not as at rest (hydrostatic: rho g d^2 / 2 per metre;
