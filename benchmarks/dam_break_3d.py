@@ -13,6 +13,8 @@ build on; the modules are imported before it).
                                                       # interleaved A B A B
     python benchmarks/dam_break_3d.py --dp 0.02 --neighbours cell-list verlet-list --repeat 2
     python benchmarks/dam_break_3d.py --dp 0.02 --pair-loop gather pair-once --repeat 2
+    python benchmarks/dam_break_3d.py --dp 0.03 --start 0.3   # mid-run: the splashing flow
+                                      # from t = 0.3 s (the state is made once and cached)
 
 Against PySPH: benchmarks/pysph_peer.py runs PySPH's dam_break_3d and this side by side
 (A B A B); a ratio to a stored figure would mean nothing on a machine whose speed drifts.
@@ -24,6 +26,32 @@ import sys
 import tempfile
 import time
 import tracemalloc
+from pathlib import Path
+
+
+def midrun_state(scene, start: float, variant: tuple):
+    """(arrays, info) of the dam break at flow time `start` (services/assemble/checkpoint.py's
+    fluid state), run once per dp and variant and kept in benchmarks/.cache/midrun."""
+    import numpy as np
+    from services.assemble.checkpoint import fluid_state
+    from services.assemble.run import build_run
+    from sph_engine.solver import advance
+    folder = Path(__file__).resolve().parent / ".cache" / "midrun"
+    path = folder / (f"dam-break-3d-dp{scene.sph.dp:g}-t{start:g}-" + "-".join(variant) + ".npz")
+    if not path.is_file():
+        print(f"making the state at t = {start:g} s: {path.name} (once) ...", file=sys.stderr)
+        run = build_run(scene)
+        t0 = time.perf_counter()
+        advance(run, start)
+        arrays, info = fluid_state(run)
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, info=json.dumps(info), **arrays)
+        os.replace(tmp, path)
+        print(f"  {run.step} steps in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    with np.load(path) as d:
+        info = json.loads(str(d["info"]))
+        return {k: d[k] for k in d.files if k != "info"}, info
 
 
 def main(argv=None) -> int:
@@ -38,6 +66,9 @@ def main(argv=None) -> int:
                     help="sph.neighbours values, interleaved like the integrators")
     ap.add_argument("--pair-loop", nargs="+", default=["auto"],
                     help="sph.pair_loop values (gather, pair-once, auto), interleaved likewise")
+    ap.add_argument("--start", type=float, default=0.0,
+                    help="time the steps from this flow time [s] on (the state at it is made "
+                         "once per variant, untimed, and cached in benchmarks/.cache/midrun)")
     ap.add_argument("--repeat", type=int, default=1, help="rounds of the interleaved runs")
     args = ap.parse_args(argv)
     if args.cold:
@@ -46,6 +77,7 @@ def main(argv=None) -> int:
     from services.scene import load_scene
     from services.assemble.run import build_run
     from sph_engine.solver import advance
+    from services.assemble.checkpoint import restore_fluid
 
     # the modules a build imports (a fixed ~15-20 MB of code objects, not per particle) are
     # loaded by a coarse build first, so tracemalloc's peak below is the run's own memory
@@ -57,8 +89,12 @@ def main(argv=None) -> int:
     for dp, integ, nb, loop in plan:
         scene = load_scene("dam-break-3d", {"sph.dp": dp, "sph.integrator": integ,
                                             "sph.neighbours": nb, "sph.pair_loop": loop})
+        if args.start > 0.0:
+            midrun_state(scene, args.start, (integ, nb, loop))  # made (untimed) if not cached
         tracemalloc.start()
         run = build_run(scene)
+        if args.start > 0.0:
+            restore_fluid(run, *midrun_state(scene, args.start, (integ, nb, loop)))
         t0 = time.perf_counter()
         advance(run, 10.0, max_steps=1)
         first = time.perf_counter() - t0
@@ -78,7 +114,7 @@ def main(argv=None) -> int:
                      "particle_steps_per_s": round(ps), "s_per_step": round(run.wall_s / run.wall_steps, 4),
                      "ns_per_particle_step": round(1e9 / ps, 1),
                      "peak_bytes_per_particle": round(peak / n),
-                     "sim_time_s": run.t})
+                     "start_s": args.start, "sim_time_s": run.t})
     info = {"benchmark": "dam-break-3d", "threads": numba.get_num_threads(), "cold_cache": args.cold,
             "numba": numba.__version__, "python": sys.version.split()[0], "runs": rows}
     if args.json:

@@ -16,6 +16,7 @@ evaluation per step, as DualSPHysics) with the Verlet list.
     python benchmarks/pysph_peer.py --dx 0.04 --steps 50 --rounds 3 --json
     python benchmarks/pysph_peer.py --ours symplectic/cell-list verlet/verlet-list
     python benchmarks/pysph_peer.py --ours symplectic/cell-list/gather symplectic/cell-list
+    python benchmarks/pysph_peer.py --dx 0.03 --start 0.3   # mid-run, the splashing flow
 
 A ratio against a stored figure means nothing on a machine whose speed drifts by 1.7x between
 hours; this measures both in the same window.
@@ -56,14 +57,39 @@ def pysph_python() -> Path:
     return py
 
 
-def run_pysph(py: Path, dx: float, steps: int, threads: int) -> dict:
-    """PySPH's dam_break_3d for `steps` steps, OpenMP on `threads` threads, no output."""
+def pysph_state(py: Path, dx: float, start: float, threads: int) -> tuple:
+    """(file, iteration) of PySPH's dam_break_3d at flow time `start`: its output there, run
+    once and kept in benchmarks/.cache/midrun (a restart file for the mid-run timing)."""
+    folder = CACHE / "midrun" / f"pysph-dam_break_3d-dx{dx:g}-t{start:g}"
+    done = sorted(folder.glob("dam_break_3d_*.npz")) if (folder / "done").is_file() else []
+    if not done:
+        print(f"making PySPH's state at t = {start:g} s in {folder} (once) ...", file=sys.stderr)
+        folder.mkdir(parents=True, exist_ok=True)
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+        r = subprocess.run([str(py), "-m", "pysph.examples.dam_break_3d", "--dx", str(dx),
+                            "--tf", str(start), "--pfreq", "1000000000", "--openmp",
+                            "-d", str(folder)], capture_output=True, text=True, env=env,
+                           cwd=folder)
+        if r.returncode != 0:
+            raise RuntimeError(f"PySPH failed ({r.returncode}): {(r.stdout + r.stderr)[-2000:]}")
+        (folder / "done").write_text("")
+        done = sorted(folder.glob("dam_break_3d_*.npz"))
+    last = done[-1]  # its output at the end, dam_break_3d_<iteration>.npz
+    return last, int(re.search(r"_(\d+)\.npz$", last.name).group(1))
+
+
+def run_pysph(py: Path, dx: float, steps: int, threads: int, start: float = 0.0) -> dict:
+    """PySPH's dam_break_3d for `steps` steps, OpenMP on `threads` threads, no output; from
+    its state at flow time `start` (pysph_state, its --restart-file) when start > 0."""
+    restart, count = pysph_state(py, dx, start, threads) if start > 0.0 else (None, 0)
     with tempfile.TemporaryDirectory(prefix="pysph-db3d-") as out:
         env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+        more = ["--restart-file", str(restart)] if restart else []
         t0 = time.perf_counter()
         r = subprocess.run([str(py), "-m", "pysph.examples.dam_break_3d", "--dx", str(dx),
-                            "--max-steps", str(steps), "--disable-output", "--openmp",
-                            "-d", out], capture_output=True, text=True, env=env, cwd=out)
+                            "--max-steps", str(count + steps), "--tf", "100", "--disable-output",
+                            "--openmp", "-d", out] + more, capture_output=True, text=True,
+                           env=env, cwd=out)
         wall = time.perf_counter() - t0
         text = r.stdout + r.stderr
         if r.returncode != 0:
@@ -82,11 +108,13 @@ def run_pysph(py: Path, dx: float, steps: int, threads: int) -> dict:
             "fluid_particle_steps_per_s": round(fluid * steps / secs)}
 
 
-def run_ours(dx: float, steps: int, variant: str = "symplectic/cell-list") -> dict:
-    """Our dam-break-3d (benchmarks/dam_break_3d.py) for `steps` steps after its warm-up step;
-    variant = "integrator/neighbours[/pair loop]" (variant_keys)."""
+def run_ours(dx: float, steps: int, variant: str = "symplectic/cell-list",
+             start: float = 0.0) -> dict:
+    """Our dam-break-3d (benchmarks/dam_break_3d.py) for `steps` steps after its warm-up step
+    (from flow time `start`); variant = "integrator/neighbours[/pair loop]" (variant_keys)."""
     keys = variant_keys(variant)
     r = subprocess.run([sys.executable, str(HERE / "dam_break_3d.py"), "--dp", str(dx),
+                        "--start", str(start),
                         "--steps", str(steps), "--integrator", keys["sph.integrator"],
                         "--neighbours", keys["sph.neighbours"], "--pair-loop",
                         keys["sph.pair_loop"], "--json"], capture_output=True, text=True,
@@ -134,18 +162,21 @@ def main(argv=None) -> int:
     ap.add_argument("--dx", type=float, default=0.02)
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--rounds", type=int, default=2, help="A B pairs (after one warm-up each)")
+    ap.add_argument("--start", type=float, default=0.0,
+                    help="mid-run: both from their own state at this flow time [s] (each made "
+                         "once, untimed, and cached), e.g. 0.3 for the splashing flow")
     add_side_by_side_arguments(ap, ["symplectic/cell-list"])
     args = ap.parse_args(argv)
     check_side_by_side_arguments(ap, args)
     py = pysph_python()
-    run_pysph(py, args.dx, 2, args.threads)   # warm-up: PySPH compiles its kernels
+    run_pysph(py, args.dx, 2, args.threads, args.start)   # warm-up: PySPH compiles its kernels
     for v in args.ours:
-        run_ours(args.dx, 2, v)               # warm-up: numba's cache
+        run_ours(args.dx, 2, v, args.start)               # warm-up: numba's cache
     rows = []
     for i in range(args.rounds):
         for v in args.ours:  # A B1 A B2 ...: each of ours right after a PySPH run of its own
-            a = run_pysph(py, args.dx, args.steps, args.threads)
-            b = run_ours(args.dx, args.steps, v)
+            a = run_pysph(py, args.dx, args.steps, args.threads, args.start)
+            b = run_ours(args.dx, args.steps, v, args.start)
             rows.append({"round": i + 1, "pysph": a, "ditchsim": b,
                          "ratio": round(b["particle_steps_per_s"] / a["particle_steps_per_s"], 2),
                          "fluid_ratio": round(b["fluid_particle_steps_per_s"]
@@ -155,12 +186,14 @@ def main(argv=None) -> int:
         mine = [r for r in rows if r["ditchsim"]["variant"] == v]
         med[v] = {k: round(statistics.median(r[k] for r in mine), 2)
                   for k in ("ratio", "fluid_ratio")}
-    res = {"dx": args.dx, "steps": args.steps, "threads": args.threads, "rounds": rows,
+    res = {"dx": args.dx, "steps": args.steps, "start_s": args.start, "threads": args.threads,
+           "rounds": rows,
            "median_ratios": med}
     if args.json:
         print(json.dumps(res))
         return 0
-    print(f"3D dam break, dx = {args.dx:g}, {args.steps} steps, {args.threads} threads, "
+    print(f"3D dam break, dx = {args.dx:g}, {args.steps} steps from t = {args.start:g} s, "
+          f"{args.threads} threads, "
           f"alternating PySPH / ditchsim (each of ours right after a PySPH run)")
     print(f"{'round':>5} {'ours':>24} {'PySPH N (fluid)':>17} {'p-steps/s':>10} "
           f"{'ours N (fluid)':>17} {'p-steps/s':>10} {'ratio':>6} {'fluid ratio':>11} {'B/part':>7}")
