@@ -37,11 +37,12 @@ def _session(listen=(), connect=(), router=""):
 
 
 def _inbox(s, key, handler):
-    """(subscriber, get(timeout) -> payload bytes): a Python callback filling a queue (as the
-    services' Inbox) or Zenoh's own FIFO channel, read by the waiting thread."""
-    if handler == "callback":
+    """(subscriber, get(timeout) -> payload bytes): a Python callback filling a queue.Queue (as
+    the services' Inbox did) or a queue.SimpleQueue (C, no Python-level condition), or Zenoh's
+    own FIFO channel, read by the waiting thread."""
+    if handler in ("callback", "simplequeue"):
         import queue
-        q = queue.Queue()
+        q = queue.Queue() if handler == "callback" else queue.SimpleQueue()
         sub = s.declare_subscriber(key, lambda x: q.put(bytes(x.payload.to_bytes())))
         return sub, lambda timeout: q.get(timeout=timeout)
     sub = s.declare_subscriber(key)
@@ -181,8 +182,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=3000)
-    ap.add_argument("--handler", nargs="+", default=["callback", "channel"],
-                    choices=("callback", "channel"),
+    ap.add_argument("--handler", nargs="+", default=["callback", "simplequeue", "channel"],
+                    choices=("callback", "simplequeue", "channel"),
                     help="how a waiting process gets its message: a Python callback filling a "
                          "queue (the services' Inbox) or Zenoh's FIFO channel")
     ap.add_argument("--json", action="store_true")

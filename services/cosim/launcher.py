@@ -183,27 +183,35 @@ def components_of(scene: Scene) -> list:
 
 
 class Monitor:
-    """What the launcher hears: liveliness, step messages, progress (callbacks only queue)."""
+    """What the launcher hears: liveliness, progress (callbacks only queue), and the newest step
+    message of each stepping service. Those arrive every step but only the newest matters: each
+    is a one-slot ring channel the launcher reads when it looks (`poll`, about every 0.1 s), not
+    a Python callback per message."""
 
     def __init__(self, session, run_id: str):
         self.events = queue.Queue()
-        self.last = {"state": -1, "sph": -1, "rotor": -1}
+        self._last = {"state": -1, "sph": -1, "rotor": -1}
         self.activity = time.monotonic()
         self.progress = None
-        self.final_state = None
+        self._final_state = None
         self.flushed = -1   # the newest step the recorder has on disk ...
         self.flushed_frames = 0  # ... and the particle frames
         self.lock = threading.Lock()
+        self.poll_lock = threading.Lock()
         ks = keys.key
         self.subs = [
             session.liveliness().declare_subscriber(f"{keys.PREFIX}/{run_id}/alive/*",
                                                     self._alive, history=True),
-            session.declare_subscriber(ks(run_id, "body", "state"), self._step("state", schemas.BodyState)),
-            session.declare_subscriber(ks(run_id, "sph", "loads"), self._step("sph", schemas.Loads)),
-            session.declare_subscriber(ks(run_id, "rotor", "loads"), self._step("rotor", schemas.Loads)),
             session.declare_subscriber(ks(run_id, "sph", "progress"), self._progress),
             session.declare_subscriber(ks(run_id, "recorder", "flushed"), self._flushed),
         ]
+        self.rings = {name: (session.declare_subscriber(ks(run_id, comp, topic),
+                                                        zenoh.handlers.RingChannel(1)), cls)
+                      for name, comp, topic, cls in (
+                          ("state", "body", "state", schemas.BodyState),
+                          ("sph", "sph", "loads", schemas.Loads),
+                          ("rotor", "rotor", "loads", schemas.Loads))}
+        self.subs += [sub for sub, _ in self.rings.values()]
 
     def _flushed(self, sample):
         try:
@@ -218,18 +226,33 @@ class Monitor:
         comp = str(sample.key_expr).rsplit("/", 1)[-1]
         self.events.put(("alive" if sample.kind == zenoh.SampleKind.PUT else "gone", comp))
 
-    def _step(self, name, cls):
-        def cb(sample):
+    def poll(self) -> None:
+        """Take the newest step message of each stepping service, if one came since."""
+        for name, (sub, cls) in self.rings.items():
+            with self.poll_lock:  # a channel is read by one thread at a time
+                sample = sub.try_recv()
+            if sample is None:
+                continue
             try:
                 msg = schemas.decode(cls, bytes(sample.payload.to_bytes()))
             except schemas.DecodeError:  # garbage on a run key: not a step, and no traceback
-                return
+                continue
             with self.lock:
-                self.last[name] = msg.step
+                self._last[name] = msg.step
                 self.activity = time.monotonic()
                 if name == "state":
-                    self.final_state = msg
-        return cb
+                    self._final_state = msg
+
+    @property
+    def last(self) -> dict:
+        """The newest step heard from each stepping service (-1: none yet) as of the last
+        poll (callers poll first where it matters; this may be read under `lock`)."""
+        return self._last
+
+    @property
+    def final_state(self):
+        """The newest body state message (None: none yet) as of the last poll."""
+        return self._final_state
 
     def _progress(self, sample):
         try:
@@ -244,8 +267,9 @@ class Monitor:
 
     def waiting_on(self, comps) -> str:
         """Who holds up the step protocol (serial explicit: state k -> loads k -> state k+1)."""
+        self.poll()
         with self.lock:
-            s, f, r = self.last["state"], self.last["sph"], self.last["rotor"]
+            s, f, r = self._last["state"], self._last["sph"], self._last["rotor"]
         if "body" not in comps:
             return "sph"
         if f < s:
@@ -481,10 +505,11 @@ def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_
             comp, code = gone
             raise RunFailed(comp, f"service '{comp}' exited with code {code} at step "
                                   f"{max(mon.last.values())}: {stack.tail(comp)}")
+        mon.poll()
         with mon.lock:
             idle = time.monotonic() - mon.activity
             prog = mon.progress
-            started_stepping = started_stepping or mon.last["state"] >= first_step + 1 or (
+            started_stepping = started_stepping or mon._last["state"] >= first_step + 1 or (
                 prog is not None and prog.step >= first_step + 1)
         limit = deadline_s if started_stepping else first_step_timeout_s
         if idle > limit:
@@ -608,6 +633,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         stop holding every step the launcher heard."""
         rec = stack.procs.get("recorder", (None, None))[0]
         clean = final and rec is not None and rec.returncode == 0
+        mon.poll()
         with mon.lock:
             heard = max(*mon.last.values(), mon.progress.step if mon.progress else -1)
             upto = heard if clean else mon.flushed - 1
@@ -637,6 +663,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
                 bar(SimpleNamespace(t=last.sim_time, step=last.step))
             bar.done()
         stack.stop_all("stop", "finished")
+        mon.poll()
         with mon.lock:
             prog = mon.progress
             result.final_state = mon.final_state
@@ -660,6 +687,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         for sig in handlers:  # stopping takes seconds: a Ctrl-C now must not cut the footer
             signal.signal(sig, signal.SIG_IGN)
         result.failed, result.message, result.unstable = e.component, str(e), e.unstable
+        mon.poll()
         with mon.lock:
             result.last_step = max(mon.last.values())
         say(f"\nditch: run aborted: {e}")
@@ -669,6 +697,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
         # a second signal while stopping is ignored: the recorder must get to its footer
         for sig in handlers:
             signal.signal(sig, signal.SIG_IGN)
+        mon.poll()
         with mon.lock:
             result.last_step = max(mon.last.values())
         result.failed, result.interrupted = "launcher", e.code

@@ -1,14 +1,23 @@
 """What every service process shares: its Zenoh session, liveliness token, run control, and
-inboxes that callbacks fill without blocking (a blocked callback stalls Zenoh's receive thread)."""
-import queue
+inboxes of step messages.
+
+An inbox is Zenoh's own FIFO channel, read by the thread that waits for the step: no Python
+callback and no thread hand-off per message (benchmarks/exchange_floor.py: a third less CPU per
+step than a callback filling a queue). Its blocking read has no timeout, so the participant's
+watchdog thread wakes a waiting inbox with a message of its own, local to the session (never
+sent out, never recorded), when the run is stopped or the wait's deadline has passed."""
 import sys
 import threading
+import time
 
 import zenoh
 
 import schemas
 
 from . import keys, transport
+
+WAKE = b"wake"       # the attachment of the watchdog's own message to a waiting inbox
+WATCH_EVERY_S = 0.2  # how often the watchdog looks at the waiting inboxes
 
 
 class Aborted(RuntimeError):
@@ -21,23 +30,32 @@ class Inbox:
 
     def __init__(self, session, key: str, cls, control: "Participant"):
         self.key, self.cls, self.control = key, cls, control
-        self.q = queue.Queue()
-        self.sub = session.declare_subscriber(key, self._on_sample)
+        self.session = session
+        self.sub = session.declare_subscriber(key)  # Zenoh's FIFO channel (DefaultHandler)
+        self.deadline = None  # while take() waits: when it gives up (time.monotonic())
+        control.watch(self)
 
-    def _on_sample(self, sample):
-        self.q.put(bytes(sample.payload.to_bytes()))
+    def wake(self) -> None:
+        """Unblock a waiting take() (it then checks the stop and its deadline)."""
+        self.session.put(self.key, b"", attachment=WAKE,
+                         allowed_destination=zenoh.Locality.SESSION_LOCAL)
 
     def take(self, expect_step: int, timeout: float):
+        self.deadline = time.monotonic() + timeout
+        try:
+            return self._take(expect_step)
+        finally:
+            self.deadline = None
+
+    def _take(self, expect_step: int):
         while True:
             self.control.raise_if_stopped()
-            try:
-                data = self.q.get(timeout=min(timeout, 0.2))
-            except queue.Empty:
-                timeout -= 0.2
-                if timeout <= 0:
+            sample = self.sub.recv()
+            if sample.attachment is not None and bytes(sample.attachment.to_bytes()) == WAKE:
+                if time.monotonic() >= self.deadline:
                     raise TimeoutError(f"no message on {self.key} for step {expect_step}")
-                continue
-            msg = schemas.decode(self.cls, data, self.key)
+                continue  # stopped (checked above), or an early wake: wait on
+            msg = schemas.decode(self.cls, bytes(sample.payload.to_bytes()), self.key)
             if msg.step != expect_step:
                 kind = "duplicate" if msg.step < expect_step else "gap"
                 raise RuntimeError(f"{kind} on {self.key}: got step {msg.step}, expected {expect_step}")
@@ -60,6 +78,9 @@ class Participant:
         self.started = threading.Event()
         self.stopped = threading.Event()
         self.stop_reason = ""
+        self._inboxes = []
+        self._closing = threading.Event()
+        self._watchdog = None
         self._control = self.session.declare_subscriber(
             keys.key(self.run_id, "launcher", "control"), self._on_control)
         self._token = None
@@ -77,6 +98,29 @@ class Participant:
         elif msg.command in ("stop", "abort"):
             self.stop_reason = f"{msg.command}: {msg.reason}"
             self.stopped.set()
+            self._wake_waiting(all_waiting=True)
+
+    def watch(self, inbox: Inbox) -> None:
+        """Wake this inbox's waits when the run stops or their deadline passes."""
+        self._inboxes.append(inbox)
+        if self._watchdog is None:
+            self._watchdog = threading.Thread(target=self._watch_loop, daemon=True,
+                                              name=f"{self.component}-inbox-watchdog")
+            self._watchdog.start()
+
+    def _wake_waiting(self, all_waiting: bool = False) -> None:
+        now = time.monotonic()
+        for inbox in list(self._inboxes):
+            d = inbox.deadline
+            if d is not None and (all_waiting or self.stopped.is_set() or now >= d):
+                try:
+                    inbox.wake()
+                except Exception:  # the session is closing
+                    pass
+
+    def _watch_loop(self) -> None:
+        while not self._closing.wait(WATCH_EVERY_S):
+            self._wake_waiting()
 
     def scene(self):
         """The run's scene, with the launcher's overrides."""
@@ -106,6 +150,7 @@ class Participant:
         return keys.step_publisher(self.session, keys.key(self.run_id, self.component, topic))
 
     def close(self):
+        self._closing.set()
         try:
             if self._token is not None:
                 self._token.undeclare()

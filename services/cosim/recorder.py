@@ -6,10 +6,11 @@ flushed every second so a crash loses at most the last second. log_time = run ep
 messages have no step field). The Zenoh callback only queues bytes; a writer thread does the rest.
 """
 import json
-import queue
 import signal
 import sys
 import time
+
+import zenoh
 
 from mcap.writer import CompressionType, Writer
 
@@ -19,6 +20,8 @@ from . import keys
 from .participant import Participant
 
 FLUSH_EVERY_S = 1.0
+POLL_S = 0.002          # the longest nap when nothing is waiting
+QUEUE_MESSAGES = 8192   # messages Zenoh holds for the recorder before it holds the senders back
 
 
 def _times(msg, epoch_ns: int, step=None):
@@ -74,11 +77,11 @@ def main(config: dict) -> int:
     # the launcher's SIGTERM (when the stop takes too long) ends the loop, so the footer is
     # still written (the default action would kill the process before its `finally`)
     signal.signal(signal.SIGTERM, lambda signum, frame: part.stopped.set())
-    q = queue.Queue()
-    sub = part.session.declare_subscriber(
-        keys.run_keys(part.run_id),
-        lambda s: q.put((str(s.key_expr), bytes(s.payload.to_bytes()),
-                         keys.attachment_step(s.attachment))))
+    # Zenoh's FIFO channel, drained here in batches: no Python callback per message, and this
+    # process wakes at most every POLL_S however many messages a step brings. When it is full
+    # Zenoh holds the messages back (BLOCK: the stack slows, nothing is lost).
+    sub = part.session.declare_subscriber(keys.run_keys(part.run_id),
+                                          zenoh.handlers.FifoChannel(QUEUE_MESSAGES))
     log = McapLog(config["log"], config.get("metadata", {}))
     epoch = int(config.get("epoch_ns", time.time_ns()))
     bad = []
@@ -89,10 +92,12 @@ def main(config: dict) -> int:
     own = keys.key(part.run_id, "recorder", "flushed")
 
     def drain(timeout):
-        try:
-            k, data, step = q.get(timeout=timeout)
-        except queue.Empty:
+        sample = sub.try_recv()
+        if sample is None:
+            time.sleep(min(timeout, POLL_S))
             return False
+        k, data = str(sample.key_expr), bytes(sample.payload.to_bytes())
+        step = keys.attachment_step(sample.attachment)
         cls = keys.message_class(k)
         if cls is None or k == own:
             return True
