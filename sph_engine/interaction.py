@@ -23,7 +23,7 @@ from numba import njit, prange
 
 from .kernels import kernel_wf
 from .kinds import BODY, FLUID, WALL
-from .neighbours import row_span
+from .neighbours import row_span, separation
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient, repulsive_epsilon,
                     repulsive_force, xsph_coefficient)
@@ -223,10 +223,7 @@ def make_interaction(scheme: Scheme):
                     j0, j1 = row_span(cell_start, cx, cy, cz, r, ncell, R, DIM)
                 for jj in range(j0, j1):
                     j = list_index[jj] if LIST else jj
-                    r0 = xi0 - pos[0, j]
-                    r1 = xi1 - pos[1, j]
-                    r2_ = xi2 - pos[2, j] if DIM == 3 else 0.0
-                    rr2 = r0 * r0 + r1 * r1 + r2_ * r2_
+                    r0, r1, r2_, rr2 = separation(pos, xi0, xi1, xi2, j, DIM)
                     if rr2 >= support2 or rr2 < 1e-24:
                         continue
                     fluid_j = kind[j] == FLUID

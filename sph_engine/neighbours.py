@@ -114,6 +114,16 @@ def distance2(pos, i, j):
 
 
 @njit(inline="always", cache=True)
+def separation(pos, x0, x1, x2, j, dim):
+    """(x_i - x_j components, |x_i - x_j|^2) of particle i at (x0, x1, x2) and column j of pos;
+    x2 and the third component are 0 in 2D."""
+    r0 = x0 - pos[0, j]
+    r1 = x1 - pos[1, j]
+    r2 = x2 - pos[2, j] if dim == 3 else 0.0
+    return r0, r1, r2, r0 * r0 + r1 * r1 + r2 * r2
+
+
+@njit(inline="always", cache=True)
 def row_span(cell_start, cx, cy, cz, r, ncell, reach, dim):
     """Particles [j0, j1) of row r of the (2 reach + 1)^(dim - 1) rows of cells around cell
     (cx, cy, cz), each row 2 reach + 1 cells along x (clipped to the grid; empty off it)."""

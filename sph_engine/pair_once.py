@@ -32,7 +32,7 @@ from .interaction import (P_ALPHA_K, P_C0, P_DELTA_H_C0, P_ETA2, P_GAMMA, P_GX, 
                           P_INV_H, P_RHO0, P_SUPPORT2, P_VISC, Scheme, fluid_near)
 from .kernels import kernel_wf
 from .kinds import BODY, FLUID
-from .neighbours import row_span
+from .neighbours import row_span, separation
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient)
 
@@ -114,10 +114,7 @@ def make_pair_once(scheme: Scheme):
                         if r == OWN:
                             j0 = max(j0, i + 1)  # partners before i in its own row took it already
                         for j in range(j0, j1):
-                            r0 = xi0 - pos[0, j]
-                            r1 = xi1 - pos[1, j]
-                            r2_ = xi2 - pos[2, j] if DIM == 3 else 0.0
-                            rr2 = r0 * r0 + r1 * r1 + r2_ * r2_
+                            r0, r1, r2_, rr2 = separation(pos, xi0, xi1, xi2, j, DIM)
                             if rr2 >= support2 or rr2 < 1e-24:
                                 continue
                             kj = kind[j]
