@@ -498,3 +498,12 @@ def test_the_wave_cases_run_through_the_registry(name):
     from services.validation.waves import DPS
     with pytest.raises(SceneError, match="under two periods"):
         run_case(name, [DPS[0]], quiet=True, overrides={"time.end": 0.01})
+
+
+def test_zero_crossing_height_of_a_two_period_window_starting_at_a_crossing():
+    """Two periods that begin on an upcrossing hold one complete upcrossing wave at most (the
+    last crossing falls on the window's end): the downcrossing waves count too."""
+    from services.validation.wave_analysis import zero_crossing_heights
+    t = np.linspace(0.001, 2.999, 137)  # just after an upcrossing to just before the third
+    eta = 0.07 * np.sin(2 * np.pi * t / 1.5)
+    assert zero_crossing_heights(t, eta) == pytest.approx(0.14, rel=2e-3)

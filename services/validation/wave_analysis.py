@@ -92,10 +92,12 @@ def second_harmonic(x, c2, k: float, k_free: float):
 
 
 def zero_crossing_heights(t, eta):
-    """Mean crest-to-trough height over the zero-upcrossing waves of one record."""
+    """Mean crest-to-trough height over the zero-upcrossing and zero-downcrossing waves of one
+    record (both: a window of two periods may hold only one complete wave of either kind)."""
     eta = np.asarray(eta, float) - np.mean(eta)
     up = np.flatnonzero((eta[:-1] < 0) & (eta[1:] >= 0))
-    hs = [eta[a:b].max() - eta[a:b].min() for a, b in zip(up[:-1], up[1:])]
+    down = np.flatnonzero((eta[:-1] >= 0) & (eta[1:] < 0))
+    hs = [eta[a:b].max() - eta[a:b].min() for c in (up, down) for a, b in zip(c[:-1], c[1:])]
     return float(np.mean(hs)) if hs else float("nan")
 
 
