@@ -251,7 +251,17 @@ def _work(part) -> None:
         if checkpoint.save_or_warn(run_dir, run.step, "sph", arrays, info):
             report(run)  # a slow save is activity, not a missed deadline
 
+    # this process's first step compiles or loads the numba cache (and waits for the other
+    # services' first, likewise): timed apart from the stepping, as an in-process run does
+    first = {"wall": run.wall_s, "wait": links[0].wait_s if links else 0.0}
+
     def on_step(run):
+        if "s" not in first:
+            first["s"] = run.wall_s - first["wall"]
+            run.wall_s, run.wall_steps = first["wall"], run.wall_steps - 1
+            if links:
+                first["wait_s"] = links[0].wait_s - first["wait"]
+                links[0].wait_s = first["wait"]
         if probes is not None:
             probes(run)
         # with a body the cut was decided one step ahead and told it (RemoteBody.advance)
@@ -260,9 +270,12 @@ def _work(part) -> None:
             schedule.taken()
 
     advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
-            progress=progress, on_step=on_step if probes is not None or schedule is not None else None,
-            next_output=saved.get("next_output"))
+            progress=progress, on_step=on_step, next_output=saved.get("next_output"))
     text = summary(run)
+    if "s" in first:
+        text += (f"\nfirst step  {first['s']:.2f} s (compiling or loading the numba cache, "
+                 f"{first.get('wait_s', 0.0):.2f} s of it waiting for the other services' "
+                 f"first), not in the stepping time")
     if len(seen) == 2:
         text += "\n" + monitor_line(seen[0], seen[1])
     if links and run.step > 1:
