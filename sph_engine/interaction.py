@@ -126,10 +126,10 @@ def fluid_near(cell_fluid, cx, cy, cz, nx, ny, nz, reach):
 
 @functools.lru_cache(maxsize=None)
 def make_interaction(scheme: Scheme):
-    """The pair loop of this scheme: interact(fields, cells, prm, out)."""
+    """The gather loop of this scheme: interact(fields, cells, prm, out). A pair-once scheme
+    is pair_once.py's (pairs.make_pairs chooses)."""
     if scheme.pair_once:
-        from .pair_once import make_pair_once
-        return make_pair_once(scheme)
+        raise ValueError(f"{scheme}: a pair-once scheme; pairs.make_pairs builds its loop")
     DIM = scheme.dim
     KERNEL = scheme.kernel
     EQ19 = scheme.continuity == 1

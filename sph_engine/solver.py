@@ -20,8 +20,9 @@ from .bodies import body_wrench, place_body
 from .diagnostics import surface_near
 from . import shifting, sps
 from .interaction import (P_ALPHA_K, P_INV_H, P_SPS_BLIN, P_SPS_SMAG2, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
-                          make_interaction, make_prm)
+                          make_prm)
 from .kinds import FLUID, WALL, kind_name
+from .pairs import make_pairs
 from .neighbours import (Grid, NeighbourList, cell_index, counting_sort, gather, gather_rows,
                          make_grid, mark_fluid_cells, max_displacement)
 from .mdbc import make_boundary_density
@@ -176,7 +177,7 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
     dt_ac = opts.courant * opts.h / opts.c0
     run = Run(p=p, opts=opts, grid=grid, lo=np.asarray(lo, float), hi=np.asarray(hi, float),
               work=work, prm=prm, gravity=np.asarray(opts.gravity, float),
-              interact=make_interaction(scheme_of(opts)), b=tait_b(opts.rho0, opts.c0, opts.gamma),
+              interact=make_pairs(scheme_of(opts)), b=tait_b(opts.rho0, opts.c0, opts.gamma),
               dt_min=opts.dt_min if opts.dt_min is not None else 1e-3 * dt_ac,
               mass0=float(p.mass.sum()), bodies=tuple(bodies),
               fluid_lo=np.asarray(fluid_box[0] if fluid_box else lo, float),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sph_engine import solver
-from sph_engine.interaction import make_interaction
+from sph_engine.pairs import make_pairs
 from sph_engine.solver import scheme_of
 
 from conftest import small_tank
@@ -20,7 +20,7 @@ VARIANTS = [{}, {"viscosity": "laminar", "continuity": "volume", "density_diffus
 def _both(run):
     out = []
     for loop in ("gather", "pair-once"):
-        run.interact = make_interaction(scheme_of(dataclasses.replace(run.opts, pair_loop=loop)))
+        run.interact = make_pairs(scheme_of(dataclasses.replace(run.opts, pair_loop=loop)))
         out.append(rates(run))
     return out
 
@@ -54,7 +54,7 @@ def test_pair_once_keeps_momentum_between_fluid_particles():
 
 def test_pair_once_gives_the_same_bits_on_one_thread_and_on_all():
     run = small_tank(3, dp=0.1, jitter=0.3)
-    run.interact = make_interaction(scheme_of(run.opts))
+    run.interact = make_pairs(scheme_of(run.opts))
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)

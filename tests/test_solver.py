@@ -121,7 +121,7 @@ def test_schemes_compile_separately_and_disabled_terms_are_absent():
     contain every term and this fails.) The cached dispatchers cannot be inspected (numba
     loads object code from its cache, without IR), so each loop is compiled afresh here from
     the same Python function and closure, with the dispatcher's own target options."""
-    run = small_tank(2, dp=0.05, viscosity="laminar", nu=1e-2)
+    run = small_tank(2, dp=0.05, viscosity="laminar", nu=1e-2, pair_loop="gather")
     step(run)
     assert np.all(run.work.mu_max == 0.0)  # the laminar loop writes no artificial-viscosity mu
     base = scheme_of(dataclasses.replace(run.opts, viscosity="artificial"))
