@@ -92,10 +92,12 @@ def main(config: dict) -> int:
     own = keys.key(part.run_id, "recorder", "flushed")
 
     def drain(timeout):
-        sample = sub.try_recv()
-        if sample is None:
-            time.sleep(min(timeout, POLL_S))
-            return False
+        """Write the next message; False when none came within `timeout` seconds."""
+        until = time.monotonic() + timeout
+        while (sample := sub.try_recv()) is None:
+            if time.monotonic() >= until:
+                return False
+            time.sleep(POLL_S)
         k, data = str(sample.key_expr), bytes(sample.payload.to_bytes())
         step = keys.attachment_step(sample.attachment)
         cls = keys.message_class(k)
