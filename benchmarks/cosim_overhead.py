@@ -1,66 +1,126 @@
-"""Co-simulation overhead: the same floating-body scene coupled in one process and over Zenoh
-(separate sph, body and recorder processes), at three sizes; and the mean per-step exchange
-latency (the body state's round trip as the SPH service waits for it).
+"""Co-simulation overhead: the same scene with its bodies in the SPH process (`ditch run
+--in-process`) and over Zenoh (sph, body, rotor and recorder processes, `ditch run`), each a
+fresh process, interleaved round by round (the order turns each round, so a drift of the
+machine's speed falls on both alike). Reports per configuration the overhead of its best run
+against the best in-process run (this machine switches between two speeds ~1.5x apart, so the
+best of several runs is the one measure that holds), the median of the per-round overheads with
+each round's, the exchange wait per step the SPH service measured, and each process's CPU per
+step (`cpu/step` of the run's summary).
 
-    python benchmarks/cosim_overhead.py              # dp 0.08, 0.018, 0.01 of cube-drop-2d
-    python benchmarks/cosim_overhead.py --scene floating-cube-3d --dp 2.0 1.0 0.6 --end 0.3
+    python benchmarks/cosim_overhead.py                       # cube-drop-2d, dp 0.018 and 0.01
+    python benchmarks/cosim_overhead.py --scene heli-drop-calm --dp 0.04 --end 0.05
+    python benchmarks/cosim_overhead.py --dp 0.018 --rounds 6 \\
+        --config stack "spin20k:GOMP_SPINCOUNT=20000"     # A B against an environment change
     python benchmarks/cosim_overhead.py --json
+
+A configuration is `NAME` (the stack as it is) or `NAME:VAR=VALUE,VAR=VALUE` (the stack with
+those environment variables for the launcher and every service). The first step (numba's cache,
+the other services' first) is timed apart by both paths and not counted.
 """
 import argparse
 import json
+import os
+import re
+import statistics
+import subprocess
 import sys
 import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+WALL = re.compile(r"wall time\s+([0-9.]+) s stepping")
+STEPS = re.compile(r"sim time\s+\S+ s in (\d+) steps")
+PARTICLES = re.compile(r"particles\s+(\d+)")
+EXCHANGE = re.compile(r"exchange\s+([0-9.]+) ms per step")
+CPU = re.compile(r"cpu/step\s+(.*)")
+
+
+def parse_config(text: str):
+    name, _, env = text.partition(":")
+    pairs = {}
+    for item in filter(None, env.split(",")):
+        var, eq, value = item.partition("=")
+        if not eq or not var:
+            raise SystemExit(f"--config {text}: expected NAME or NAME:VAR=VALUE,...")
+        pairs[var] = value
+    return name, pairs
+
+
+def run_once(scene, dp, end, in_process, env_extra, out_dir) -> dict:
+    cmd = [sys.executable, "-m", "services.cli", "run", scene, "--dp", str(dp), "--end", str(end)]
+    cmd += ["--in-process"] if in_process else ["--out", out_dir]
+    env = dict(os.environ, **env_extra)
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    text = r.stdout + r.stderr
+    wall, steps = WALL.search(text), STEPS.search(text)
+    if r.returncode != 0 or wall is None or steps is None:
+        raise SystemExit(f"{' '.join(cmd)} failed (exit {r.returncode}):\n{text[-2000:]}")
+    ex, cpu = EXCHANGE.search(text), CPU.search(text)
+    return {"wall_s": float(wall.group(1)), "steps": int(steps.group(1)),
+            "particles": int(PARTICLES.search(text).group(1)),
+            "exchange_ms": float(ex.group(1)) if ex else None,
+            "cpu": cpu.group(1).strip() if cpu else ""}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scene", default="cube-drop-2d", help="a scene with a body")
-    ap.add_argument("--dp", type=float, nargs="+", default=[0.08, 0.018, 0.01])
-    ap.add_argument("--end", type=float, default=0.06, help="simulated seconds per run")
-    ap.add_argument("--repeat", type=int, default=3, help="best of N runs of each (noise)")
+    ap.add_argument("--dp", type=float, nargs="+", default=[0.018, 0.01])
+    ap.add_argument("--end", type=float, default=0.03, help="simulated seconds per run")
+    ap.add_argument("--rounds", type=int, default=4, help="rounds of (in-process, each config)")
+    ap.add_argument("--config", nargs="+", default=["stack"],
+                    help="NAME or NAME:VAR=VALUE,... (environment of a stack run)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    from services.cosim.launcher import launch
-    from services.scene import load_scene
-    from services.assemble.run import build_run
-    from sph_engine.solver import advance
-
+    configs = [parse_config(c) for c in args.config]
     rows = []
-    for dp in args.dp:
-        over = {"sph.dp": dp, "time.end": args.end}
-        scene = load_scene(args.scene, over)
-        t_in, t_co, res = float("inf"), float("inf"), None
-        for _ in range(args.repeat):
-            run = build_run(scene)
-            advance(run, scene.time.end, max_steps=1)  # compile outside the timing
-            run.wall_s, run.wall_steps = 0.0, 0
-            advance(run, scene.time.end)
-            t_in = min(t_in, run.wall_s)
-            with tempfile.TemporaryDirectory() as out:
-                res = launch(args.scene, over, out_dir=out, quiet=True)
-            if not res.ok:
-                print(f"co-simulation failed: {res.message}", file=sys.stderr)
-                return 1
-            # the SPH service's stepping time, its waits for the body state included
-            t_co = min(t_co, res.progress["wall_s"])
-        steps = res.progress["steps"]
-        per_step_in = t_in / run.wall_steps
-        per_step_co = t_co / steps
-        rows.append({"dp": dp, "particles": run.p.n, "steps": steps,
-                     "in_process_s": round(t_in, 3), "cosim_s": round(t_co, 3),
-                     "overhead_pct": round(100 * (per_step_co / per_step_in - 1), 1),
-                     "exchange_ms_per_step": round(1e3 * (per_step_co - per_step_in), 3),
-                     "launch_total_s": round(res.wall_s, 2)})
+    with tempfile.TemporaryDirectory() as out:
+        for dp in args.dp:
+            names = ["in-process"] + [n for n, _ in configs]
+            runs = {n: [] for n in names}
+            for k in range(args.rounds):
+                order = names[k % len(names):] + names[:k % len(names)]
+                for n in order:
+                    env = dict(configs)[n] if n != "in-process" else {}
+                    runs[n].append(run_once(args.scene, dp, args.end, n == "in-process", env, out))
+                    if not args.json:
+                        r = runs[n][-1]
+                        print(f"  dp {dp:g} round {k + 1} {n:>12}: {r['wall_s']:.2f} s, "
+                              f"{r['steps']} steps", file=sys.stderr)
+            base = runs["in-process"]
+            for n, _ in configs:
+                over = [100.0 * ((c["wall_s"] / c["steps"]) / (b["wall_s"] / b["steps"]) - 1.0)
+                        for b, c in zip(base, runs[n])]
+                best = 100.0 * (min(c["wall_s"] / c["steps"] for c in runs[n])
+                                / min(b["wall_s"] / b["steps"] for b in base) - 1.0)
+                ex = [c["exchange_ms"] for c in runs[n] if c["exchange_ms"] is not None]
+                rows.append({"dp": dp, "config": n, "particles": runs[n][0]["particles"],
+                             "steps": runs[n][0]["steps"],
+                             "in_process_ms_per_step": round(1e3 * min(
+                                 b["wall_s"] / b["steps"] for b in base), 3),
+                             "overhead_pct_best": round(best, 1),
+                             "overhead_pct_median": round(statistics.median(over), 1),
+                             "overhead_pct_rounds": [round(o, 1) for o in over],
+                             "exchange_ms_median": round(statistics.median(ex), 3) if ex else None,
+                             "cpu_per_step_last": runs[n][-1]["cpu"]})
     if args.json:
-        print(json.dumps({"benchmark": "cosim-overhead", "scene": args.scene, "runs": rows}))
+        print(json.dumps({"benchmark": "cosim-overhead", "scene": args.scene, "end": args.end,
+                          "rounds": args.rounds, "runs": rows}))
         return 0
-    print(f"{args.scene}: stepping wall time in one process vs over Zenoh (sph + body + recorder)")
-    print(f"{'dp':>6} {'particles':>10} {'steps':>6} {'in-proc s':>10} {'zenoh s':>9} {'overhead':>9} "
-          f"{'ms/step exch':>12} {'launch s':>9}")
+    print(f"{args.scene} to t = {args.end:g} s: stepping time per step over the stack against the "
+          f"bodies in-process, {args.rounds} interleaved rounds: best of each against best of the "
+          f"other (this machine's speed is bimodal, ~1.5x), the median of the rounds' ratios, "
+          f"then each round")
+    print(f"{'dp':>6} {'particles':>10} {'config':>12} {'in-proc ms':>10} {'best':>7} {'median':>7} "
+          f"{'exchange ms':>11}  rounds")
     for r in rows:
-        print(f"{r['dp']:>6g} {r['particles']:>10,} {r['steps']:>6} {r['in_process_s']:>10.2f} "
-              f"{r['cosim_s']:>9.2f} {r['overhead_pct']:>8.1f}% {r['exchange_ms_per_step']:>12.3f} "
-              f"{r['launch_total_s']:>9.1f}")
+        ex = f"{r['exchange_ms_median']:.3f}" if r["exchange_ms_median"] is not None else "-"
+        print(f"{r['dp']:>6g} {r['particles']:>10,} {r['config']:>12} "
+              f"{r['in_process_ms_per_step']:>10.2f} {r['overhead_pct_best']:>6.1f}% "
+              f"{r['overhead_pct_median']:>6.1f}% {ex:>11}  "
+              + " ".join(f"{o:+.1f}" for o in r["overhead_pct_rounds"]))
+        if r["cpu_per_step_last"]:
+            print(f"{'':>30}cpu/step (last round): {r['cpu_per_step_last']}")
     return 0
 
 

@@ -29,6 +29,7 @@ import schemas
 
 from . import auth, keys, transport
 from .logfile import log_segments
+from .participant import StepClock, read_cpu_line
 from ..assemble import checkpoint
 from ..assemble.progress import Progress
 from ..assemble.provenance import git_commit, versions
@@ -198,6 +199,7 @@ class Monitor:
         self.flushed_frames = 0  # ... and the particle frames
         self.lock = threading.Lock()
         self.poll_lock = threading.Lock()
+        self.clock = StepClock()  # this process's CPU per step: the router's work included
         ks = keys.key
         self.subs = [
             session.liveliness().declare_subscriber(f"{keys.PREFIX}/{run_id}/alive/*",
@@ -237,6 +239,8 @@ class Monitor:
                 msg = schemas.decode(cls, bytes(sample.payload.to_bytes()))
             except schemas.DecodeError:  # garbage on a run key: not a step, and no traceback
                 continue
+            if name == "sph":
+                self.clock.stepped(msg.step)
             with self.lock:
                 self._last[name] = msg.step
                 self.activity = time.monotonic()
@@ -301,10 +305,11 @@ class Stack:
         if self.base.get("resume_step") is not None:
             errf.write(f"{SEGMENT_MARK} resumed at step {self.base['resume_step']}\n")
             errf.flush()
-        # OpenMP threads of the SPH process spin ~1 ms after each parallel loop by default; on
-        # a small machine that spin starves the body process the SPH is waiting for
+        # OpenMP's own spin between parallel loops is kept (GOMP_SPINCOUNT=20000 here before
+        # saved the other services some CPU but woke the SPH's threads from sleep at each of
+        # a step's ~20 parallel loops: 10-30 % slower stepping at 20k particles, in process
+        # and over the stack; benchmarks/cosim_overhead.py --config)
         env = dict(os.environ)
-        env.setdefault("GOMP_SPINCOUNT", "20000")
         # -P: the project's modules, never a same-named file in the user's directory; a session
         # of its own: a Ctrl-C in the terminal reaches the launcher only, which stops the
         # services in order (the recorder finishes the log) instead of each dying mid-write;
@@ -463,6 +468,23 @@ def wait_for_services(stack: Stack, mon: Monitor, timeout_s: float = 120.0) -> N
                 alive.add(comp)
         except queue.Empty:
             pass
+
+
+def cpu_line(stack: Stack, mon: Monitor) -> str:
+    """Each process's CPU per step while stepping (all its threads), from the last line of each
+    service's log and the launcher's own clock: where a step's time goes beside the SPH's."""
+    got = []
+    for comp in stack.comps:
+        try:
+            found = read_cpu_line((stack.run_dir / f"{comp}.log").read_text())
+        except OSError:
+            found = None
+        if found is not None:
+            got.append(f"{comp} {found[1]:.3f}")
+    mine = mon.clock.per_step()
+    if mine is not None:
+        got.append(f"launcher and router {mine[0]:.3f}")
+    return f"cpu/step    {', '.join(got)} ms (each process, all its threads)" if got else ""
 
 
 def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_s: float,
@@ -674,6 +696,9 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
             return result
         result.ok = True
         result.message = prog.message if prog else ""
+        cpu = cpu_line(stack, mon)
+        if cpu:
+            result.message += "\n" + cpu
         if prog is not None and prog.frames:  # every frame asked for is in the log?
             logged = frames_in_log(log if resume is None else run_dir)
             result.frames = (int(prog.frames), logged)

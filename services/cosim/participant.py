@@ -20,6 +20,48 @@ WAKE = b"wake"       # the attachment of the watchdog's own message to a waiting
 WATCH_EVERY_S = 0.2  # how often the watchdog looks at the waiting inboxes
 
 
+CPU_MARK = "cpu/step:"  # the line a service's log ends with: its CPU per step while stepping
+
+
+class StepClock:
+    """This process's CPU time (every thread: Python, numba, Zenoh's runtime) between the first
+    and the last step it saw: what it costs per step, its start-up left out. On a machine with
+    as many cores as SPH threads, the other processes' CPU is the SPH's lost time."""
+
+    def __init__(self):
+        self.first = self.last = None  # (process CPU s, step)
+
+    def stepped(self, step: int) -> None:
+        mark = (time.process_time(), int(step))
+        if self.first is None:
+            self.first = mark
+        elif mark[1] > self.first[1]:
+            self.last = mark
+
+    def per_step(self):
+        """(ms of CPU per step, steps counted), or None before two steps."""
+        if self.last is None:
+            return None
+        n = self.last[1] - self.first[1]
+        return 1e3 * (self.last[0] - self.first[0]) / n, n
+
+    def line(self, component: str) -> str:
+        got = self.per_step()
+        return "" if got is None else f"{CPU_MARK} {component} {got[0]:.4f} ms over {got[1]} steps"
+
+
+def read_cpu_line(text: str):
+    """(component, ms per step) from a service log's last CPU line, or None."""
+    for line in reversed(text.splitlines()):
+        if line.startswith(CPU_MARK):
+            parts = line.split()
+            try:
+                return parts[1], float(parts[2])
+            except (IndexError, ValueError):
+                return None
+    return None
+
+
 class Aborted(RuntimeError):
     """The launcher stopped or aborted the run."""
 
@@ -59,6 +101,7 @@ class Inbox:
             if msg.step != expect_step:
                 kind = "duplicate" if msg.step < expect_step else "gap"
                 raise RuntimeError(f"{kind} on {self.key}: got step {msg.step}, expected {expect_step}")
+            self.control.clock.stepped(msg.step)
             return msg
 
 
@@ -84,6 +127,7 @@ class Participant:
         self._control = self.session.declare_subscriber(
             keys.key(self.run_id, "launcher", "control"), self._on_control)
         self._token = None
+        self.clock = StepClock()
 
     def announce(self):
         """Declare the liveliness token: the launcher starts the run when all are up. Call it
@@ -175,7 +219,15 @@ def serve(config: dict, work, on_error=None) -> int:
         print(f"{part.component}: {type(e).__name__}: {e}", file=sys.stderr)
         return 1
     finally:
+        report_cpu(part)
         part.close()
+
+
+def report_cpu(part: Participant) -> None:
+    """The service's CPU per step, last line of its log (the launcher sums them up)."""
+    line = part.clock.line(part.component)
+    if line:
+        print(line, file=sys.stderr, flush=True)
 
 
 def service_deadline(config: dict) -> float:

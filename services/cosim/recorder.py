@@ -3,11 +3,13 @@
 One channel per key, each schema written once (protobuf FileDescriptorSet), chunked with zstd,
 flushed every second so a crash loses at most the last second. log_time = run epoch + sim time
 [ns], sequence = step (the message's own field, else the step its publisher attached: Foxglove
-messages have no step field). The Zenoh callback only queues bytes; a writer thread does the rest.
+messages have no step field). Messages wait in Zenoh's FIFO channel; the main thread writes
+them as they come.
 """
 import json
 import signal
 import sys
+import threading
 import time
 
 import zenoh
@@ -17,10 +19,10 @@ from mcap.writer import CompressionType, Writer
 import schemas
 
 from . import keys
-from .participant import Participant
+from .participant import Participant, report_cpu
 
 FLUSH_EVERY_S = 1.0
-POLL_S = 0.002          # the longest nap when nothing is waiting
+POLL_S = 0.002          # the nap of the final drain's reads when nothing is waiting
 QUEUE_MESSAGES = 8192   # messages Zenoh holds for the recorder before it holds the senders back
 
 
@@ -77,9 +79,13 @@ def main(config: dict) -> int:
     # the launcher's SIGTERM (when the stop takes too long) ends the loop, so the footer is
     # still written (the default action would kill the process before its `finally`)
     signal.signal(signal.SIGTERM, lambda signum, frame: part.stopped.set())
-    # Zenoh's FIFO channel, drained here in batches: no Python callback per message, and this
-    # process wakes at most every POLL_S however many messages a step brings. When it is full
-    # Zenoh holds the messages back (BLOCK: the stack slows, nothing is lost).
+    # Zenoh's FIFO channel, read here with a blocking recv: the process sleeps until a message
+    # comes (no Python callback per message, no polling: a 2 ms poll cost a third of its CPU).
+    # A ticker thread puts a message of this session's own (never sent out) every
+    # FLUSH_EVERY_S and at the stop (the launcher's or a SIGTERM), so the flush and the stop
+    # are seen with nothing arriving.
+    # When the channel is full Zenoh holds the messages back (BLOCK: the stack slows, nothing
+    # is lost).
     sub = part.session.declare_subscriber(keys.run_keys(part.run_id),
                                           zenoh.handlers.FifoChannel(QUEUE_MESSAGES))
     log = McapLog(config["log"], config.get("metadata", {}))
@@ -90,6 +96,39 @@ def main(config: dict) -> int:
     flushed = part.publisher("flushed")
     newest = [-1, 0]  # newest step written, particle frames written
     own = keys.key(part.run_id, "recorder", "flushed")
+    tick_key = keys.key(part.run_id, "recorder", "tick")
+
+    def tick():
+        try:
+            part.session.put(tick_key, b"", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        except Exception:  # the session is closing
+            pass
+
+    def ticker():
+        while not part.stopped.wait(FLUSH_EVERY_S):
+            tick()
+        tick()
+
+    def write(sample) -> None:
+        k = str(sample.key_expr)
+        if k == tick_key or k == own:
+            return
+        cls = keys.message_class(k)
+        if cls is None:
+            return
+        data = bytes(sample.payload.to_bytes())
+        try:
+            msg = schemas.decode(cls, data, k)
+        except schemas.DecodeError as e:
+            bad.append(str(e))
+            return
+        lt, seq = _times(msg, epoch, keys.attachment_step(sample.attachment))
+        log.write(k, data, lt, seq, cls)
+        newest[0] = max(newest[0], seq)
+        if k.endswith("/sph/loads"):
+            part.clock.stepped(seq)
+        elif k.endswith("/sph/particles"):
+            newest[1] += 1
 
     def drain(timeout):
         """Write the next message; False when none came within `timeout` seconds."""
@@ -98,28 +137,17 @@ def main(config: dict) -> int:
             if time.monotonic() >= until:
                 return False
             time.sleep(POLL_S)
-        k, data = str(sample.key_expr), bytes(sample.payload.to_bytes())
-        step = keys.attachment_step(sample.attachment)
-        cls = keys.message_class(k)
-        if cls is None or k == own:
-            return True
-        try:
-            msg = schemas.decode(cls, data, k)
-        except schemas.DecodeError as e:
-            bad.append(str(e))
-            return True
-        lt, seq = _times(msg, epoch, step)
-        log.write(k, data, lt, seq, cls)
-        newest[0] = max(newest[0], seq)
-        if k.endswith("/sph/particles"):
-            newest[1] += 1
+        write(sample)
         return True
 
     try:
         part.announce()
+        threading.Thread(target=ticker, daemon=True, name="recorder-ticker").start()
         last_flush = time.monotonic()
         while not part.stopped.is_set():
-            drain(0.1)
+            write(sub.recv())
+            while (sample := sub.try_recv()) is not None:  # what else came meanwhile
+                write(sample)
             if time.monotonic() - last_flush >= FLUSH_EVERY_S:
                 log.flush()
                 flushed.put(schemas.encode(schemas.Progress(step=max(newest[0], 0),
@@ -139,4 +167,5 @@ def main(config: dict) -> int:
         if bad:
             print(f"recorder: {len(bad)} undecodable message(s), first: {bad[0]}", file=sys.stderr)
         print(json.dumps({"recorded": log.counts}), file=sys.stderr)
+        report_cpu(part)
         part.close()

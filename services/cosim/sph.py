@@ -256,6 +256,7 @@ def _work(part) -> None:
     first = {"wall": run.wall_s, "wait": links[0].wait_s if links else 0.0}
 
     def on_step(run):
+        part.clock.stepped(run.step)
         if "s" not in first:
             first["s"] = run.wall_s - first["wall"]
             run.wall_s, run.wall_steps = first["wall"], run.wall_steps - 1

@@ -43,7 +43,15 @@ def main(argv=None) -> int:
         from .rotor import main as run
     else:
         from .recorder import main as run
-    return run(config)
+    prof_dir = os.environ.get("DITCH_PROFILE")
+    if not prof_dir:
+        return run(config)
+    import cProfile  # where a service's Python time goes: DIR/COMPONENT.prof (pstats)
+    prof = cProfile.Profile()
+    try:
+        return prof.runcall(run, config)
+    finally:
+        prof.dump_stats(os.path.join(prof_dir, f"{argv[0]}.prof"))
 
 
 if __name__ == "__main__":
