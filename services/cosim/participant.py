@@ -24,19 +24,24 @@ CPU_MARK = "cpu/step:"  # the line a service's log ends with: its CPU per step w
 
 
 class StepClock:
-    """This process's CPU time (every thread: Python, numba, Zenoh's runtime) between the first
-    and the last step it saw: what it costs per step, its start-up left out. On a machine with
-    as many cores as SPH threads, the other processes' CPU is the SPH's lost time."""
+    """This process's CPU time (every thread: Python, numba, Zenoh's runtime) from its second step
+    to its last: what it costs per step, its start-up and first step left out (numba's cache,
+    a model's lazy imports). On a machine with as many cores as SPH threads, the other
+    processes' CPU is the SPH's lost time."""
 
     def __init__(self):
+        self.seen = None               # the first step seen
         self.first = self.last = None  # (process CPU s, step)
 
     def stepped(self, step: int) -> None:
-        mark = (time.process_time(), int(step))
-        if self.first is None:
-            self.first = mark
-        elif mark[1] > self.first[1]:
-            self.last = mark
+        step = int(step)
+        if self.seen is None:
+            self.seen = step
+        elif self.first is None:
+            if step > self.seen:
+                self.first = (time.process_time(), step)
+        elif step > self.first[1]:
+            self.last = (time.process_time(), step)
 
     def per_step(self):
         """(ms of CPU per step, steps counted), or None before two steps."""

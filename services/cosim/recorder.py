@@ -4,12 +4,11 @@ One channel per key, each schema written once (protobuf FileDescriptorSet), chun
 flushed every second so a crash loses at most the last second. log_time = run epoch + sim time
 [ns], sequence = step (the message's own field, else the step its publisher attached: Foxglove
 messages have no step field). Messages wait in Zenoh's FIFO channel; the main thread writes
-them as they come.
+them in batches.
 """
 import json
 import signal
 import sys
-import threading
 import time
 
 import zenoh
@@ -22,6 +21,7 @@ from . import keys
 from .participant import Participant, report_cpu
 
 FLUSH_EVERY_S = 1.0
+DRAIN_EVERY_S = 0.05    # how often the recorder writes what has come
 POLL_S = 0.002          # the nap of the final drain's reads when nothing is waiting
 QUEUE_MESSAGES = 8192   # messages Zenoh holds for the recorder before it holds the senders back
 
@@ -79,13 +79,11 @@ def main(config: dict) -> int:
     # the launcher's SIGTERM (when the stop takes too long) ends the loop, so the footer is
     # still written (the default action would kill the process before its `finally`)
     signal.signal(signal.SIGTERM, lambda signum, frame: part.stopped.set())
-    # Zenoh's FIFO channel, read here with a blocking recv: the process sleeps until a message
-    # comes (no Python callback per message, no polling: a 2 ms poll cost a third of its CPU).
-    # A ticker thread puts a message of this session's own (never sent out) every
-    # FLUSH_EVERY_S and at the stop (the launcher's or a SIGTERM), so the flush and the stop
-    # are seen with nothing arriving.
-    # When the channel is full Zenoh holds the messages back (BLOCK: the stack slows, nothing
-    # is lost).
+    # Zenoh's FIFO channel, drained here in batches every DRAIN_EVERY_S: no Python callback
+    # per message and one wake-up of this process per batch, not per message (a 2 ms poll cost
+    # a third of its CPU; a blocking read per message 0.1 ms per step more than batches, at
+    # 20k particles). When the channel is full Zenoh holds the messages back (BLOCK: the stack
+    # slows, nothing is lost).
     sub = part.session.declare_subscriber(keys.run_keys(part.run_id),
                                           zenoh.handlers.FifoChannel(QUEUE_MESSAGES))
     log = McapLog(config["log"], config.get("metadata", {}))
@@ -96,22 +94,10 @@ def main(config: dict) -> int:
     flushed = part.publisher("flushed")
     newest = [-1, 0]  # newest step written, particle frames written
     own = keys.key(part.run_id, "recorder", "flushed")
-    tick_key = keys.key(part.run_id, "recorder", "tick")
-
-    def tick():
-        try:
-            part.session.put(tick_key, b"", allowed_destination=zenoh.Locality.SESSION_LOCAL)
-        except Exception:  # the session is closing
-            pass
-
-    def ticker():
-        while not part.stopped.wait(FLUSH_EVERY_S):
-            tick()
-        tick()
 
     def write(sample) -> None:
         k = str(sample.key_expr)
-        if k == tick_key or k == own:
+        if k == own:
             return
         cls = keys.message_class(k)
         if cls is None:
@@ -142,11 +128,10 @@ def main(config: dict) -> int:
 
     try:
         part.announce()
-        threading.Thread(target=ticker, daemon=True, name="recorder-ticker").start()
         last_flush = time.monotonic()
         while not part.stopped.is_set():
-            write(sub.recv())
-            while (sample := sub.try_recv()) is not None:  # what else came meanwhile
+            part.stopped.wait(DRAIN_EVERY_S)
+            while (sample := sub.try_recv()) is not None:
                 write(sample)
             if time.monotonic() - last_flush >= FLUSH_EVERY_S:
                 log.flush()
