@@ -2,6 +2,7 @@
 with a plain MCAP reader (no project code to decode)."""
 import json
 import os
+import re
 import signal
 import threading
 import time
@@ -94,6 +95,11 @@ def test_rotor_runs_only_when_the_scene_has_one(tmp_path):
     assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-9)
     log, _ = read_log(res.log)
     assert all(m.source == "rotor" for _, _, m in topic(log, "/rotor/loads"))
+    # where a step's time goes: each process's CPU per step, in the summary
+    cpu = [line for line in res.message.splitlines() if line.startswith("cpu/step")]
+    assert len(cpu) == 1, res.message
+    for comp in ("recorder", "sph", "body", "rotor", "launcher and router"):
+        assert re.search(rf"\b{comp} \d+\.\d{{3}}\b", cpu[0]), cpu[0]
 
 
 def test_bad_scene_is_refused_before_any_process(tmp_path):

@@ -76,3 +76,23 @@ def test_a_wake_stays_in_its_process(stack):
     time.sleep(0.3)
     assert heard == []
     sub.undeclare()
+
+
+def test_step_clock_counts_from_the_second_step_and_its_line_reads_back(monkeypatch):
+    from services.cosim import participant
+    cpu = iter([10.0, 10.5, 11.0])  # process CPU seconds at steps 1, 2 and 4 (step 0: none)
+    monkeypatch.setattr(participant.time, "process_time", lambda: next(cpu))
+    clock = participant.StepClock()
+    assert clock.per_step() is None and clock.line("body") == ""
+    clock.stepped(0)   # the first step: start-up work, not counted
+    clock.stepped(1)
+    assert clock.per_step() is None
+    clock.stepped(2)
+    clock.stepped(2)   # the same step again is no progress: not read
+    clock.stepped(4)
+    ms, n = clock.per_step()
+    assert n == 3 and ms == pytest.approx(1e3 * (11.0 - 10.0) / 3)
+    text = "noise\n" + clock.line("body") + "\n"
+    assert participant.read_cpu_line(text) == ("body", pytest.approx(ms, abs=1e-4))
+    assert participant.read_cpu_line("cpu/step: garbage") is None
+    assert participant.read_cpu_line("nothing here") is None

@@ -40,7 +40,7 @@ class StepClock:
         elif self.first is None:
             if step > self.seen:
                 self.first = (time.process_time(), step)
-        elif step > self.first[1]:
+        elif step > (self.last or self.first)[1]:
             self.last = (time.process_time(), step)
 
     def per_step(self):
