@@ -2,8 +2,8 @@
 
 Runs a fixed number of steps after a warm-up step (JIT compile or cache load, reported
 separately) at three resolutions, and prints particles, steps, wall seconds, particle-steps per
-second and peak array memory per particle (tracemalloc: numpy buffers of the run, from the
-build on; the modules are imported before it).
+second, ns per particle-step and per fluid particle-step, and peak array memory per particle
+(tracemalloc: numpy buffers of the run, from the build on; the modules are imported before it).
 
     python benchmarks/dam_break_3d.py                 # dp = 0.02 (~146k), 0.03, 0.04
     python benchmarks/dam_break_3d.py --steps 50 --dp 0.02
@@ -78,6 +78,7 @@ def main(argv=None) -> int:
     from services.assemble.run import build_run
     from sph_engine.solver import advance
     from services.assemble.checkpoint import restore_fluid
+    from sph_engine.kinds import FLUID
 
     # the modules a build imports (a fixed ~15-20 MB of code objects, not per particle) are
     # loaded by a coarse build first, so tracemalloc's peak below is the run's own memory
@@ -104,7 +105,6 @@ def main(argv=None) -> int:
         tracemalloc.stop()
         n = run.p.n
         ps = n * run.wall_steps / run.wall_s
-        from sph_engine.kinds import FLUID
         rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
                      "pair_loop": "pair-once" if scene.sph.pair_once else "gather",
                      "fluid_particles": int((run.p.kind == FLUID).sum()),
@@ -113,6 +113,10 @@ def main(argv=None) -> int:
                      "wall_s": round(run.wall_s, 3), "first_step_s": round(first, 3),
                      "particle_steps_per_s": round(ps), "s_per_step": round(run.wall_s / run.wall_steps, 4),
                      "ns_per_particle_step": round(1e9 / ps, 1),
+                     # the dam break's walls are a fixed number of layers: the finer the dp,
+                     # the larger the fluid's share and the more pairs a particle has
+                     "ns_per_fluid_particle_step": round(
+                         1e9 * run.wall_s / (run.wall_steps * int((run.p.kind == FLUID).sum())), 1),
                      "peak_bytes_per_particle": round(peak / n),
                      "start_s": args.start, "sim_time_s": run.t})
     info = {"benchmark": "dam-break-3d", "threads": numba.get_num_threads(), "cold_cache": args.cold,
@@ -123,11 +127,12 @@ def main(argv=None) -> int:
     print(f"dam-break-3d, Wendland C2, h = 1.3 dp; {info['threads']} threads, "
           f"numba {info['numba']}, {'cold' if args.cold else 'warm'} JIT cache")
     print(f"{'dp':>6} {'integrator':>19} {'neighbours':>11} {'pair loop':>9} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
-          f"{'p-steps/s':>11} {'ns/p-step':>9} {'B/particle':>10}")
+          f"{'p-steps/s':>11} {'ns/p-step':>9} {'ns/fluid':>8} {'B/particle':>10}")
     for r in rows:
         print(f"{r['dp']:>6g} {r['integrator']:>19} {r['neighbours']:>11} {r['pair_loop']:>9} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
               f"{r['first_step_s']:>10.2f} {r['particle_steps_per_s']:>11,} "
-              f"{r['ns_per_particle_step']:>9} {r['peak_bytes_per_particle']:>10}")
+              f"{r['ns_per_particle_step']:>9} {r['ns_per_fluid_particle_step']:>8} "
+              f"{r['peak_bytes_per_particle']:>10}")
     return 0
 
 

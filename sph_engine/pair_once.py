@@ -114,12 +114,12 @@ def make_pair_once(scheme: Scheme):
                         if r == OWN:
                             j0 = max(j0, i + 1)  # partners before i in its own row took it already
                         for j in range(j0, j1):
-                            r0, r1, r2_, rr2 = separation(pos, xi0, xi1, xi2, j, DIM)
-                            if rr2 >= support2 or rr2 < 1e-24:
-                                continue
                             kj = kind[j]
                             fluid_j = kj == FLUID
                             if not (fluid_i or fluid_j):
+                                continue  # wall or body with wall or body: no pair, no distance
+                            r0, r1, r2_, rr2 = separation(pos, xi0, xi1, xi2, j, DIM)
+                            if rr2 >= support2 or rr2 < 1e-24:
                                 continue
                             moves_j = fluid_j or (BODIES and kj == BODY)
                             u0 = vi0 - vel[0, j]
