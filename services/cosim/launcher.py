@@ -29,7 +29,7 @@ import schemas
 
 from . import auth, keys, transport
 from .logfile import log_segments
-from .participant import StepClock, read_cpu_line
+from .participant import CPU_MARK, StepClock, read_cpu_line
 from ..assemble import checkpoint
 from ..assemble.progress import Progress
 from ..assemble.provenance import git_commit, versions
@@ -199,7 +199,8 @@ class Monitor:
         self.flushed_frames = 0  # ... and the particle frames
         self.lock = threading.Lock()
         self.poll_lock = threading.Lock()
-        self.clock = StepClock()  # this process's CPU per step: the router's work included
+        # this process's CPU per step, the router's work included (fed under `lock`)
+        self.clock = StepClock()
         ks = keys.key
         self.subs = [
             session.liveliness().declare_subscriber(f"{keys.PREFIX}/{run_id}/alive/*",
@@ -239,9 +240,9 @@ class Monitor:
                 msg = schemas.decode(cls, bytes(sample.payload.to_bytes()))
             except schemas.DecodeError:  # garbage on a run key: not a step, and no traceback
                 continue
-            if name == "sph":
-                self.clock.stepped(msg.step)
             with self.lock:
+                if name == "sph":
+                    self.clock.stepped(msg.step)
                 self._last[name] = msg.step
                 self.activity = time.monotonic()
                 if name == "state":
@@ -266,6 +267,7 @@ class Monitor:
         with self.lock:
             self.progress = msg
             self.activity = time.monotonic()
+            self.clock.stepped(msg.step)  # a scene with no body has no loads to count by
         if msg.done:
             self.events.put(("done", msg.message))
 
@@ -307,8 +309,8 @@ class Stack:
             errf.flush()
         # OpenMP's own spin between parallel loops is kept (GOMP_SPINCOUNT=20000 here before
         # saved the other services some CPU but woke the SPH's threads from sleep at each of
-        # a step's ~20 parallel loops: 10-30 % slower stepping at 20k particles, in process
-        # and over the stack; benchmarks/cosim_overhead.py --config)
+        # a step's ~20 parallel loops: +66 % against +16 % over the stack at 20k particles,
+        # medians of 6 rounds; benchmarks/cosim_overhead.py --config)
         env = dict(os.environ)
         # -P: the project's modules, never a same-named file in the user's directory; a session
         # of its own: a Ctrl-C in the terminal reaches the launcher only, which stops the
@@ -341,6 +343,7 @@ class Stack:
             text = (self.run_dir / f"{comp}.log").read_text()
             lines = text.rsplit(SEGMENT_MARK, 1)[-1].strip().splitlines()[1:] \
                 if SEGMENT_MARK in text else text.strip().splitlines()
+            lines = [ln for ln in lines if not ln.startswith(CPU_MARK)]  # not why it stopped
             return " | ".join(lines[-n:])
         except OSError:
             return ""
@@ -476,7 +479,9 @@ def cpu_line(stack: Stack, mon: Monitor) -> str:
     got = []
     for comp in stack.comps:
         try:
-            found = read_cpu_line((stack.run_dir / f"{comp}.log").read_text())
+            # this segment's line only (a resumed run's logs hold the earlier segments too)
+            found = read_cpu_line((stack.run_dir / f"{comp}.log").read_text()
+                                  .rsplit(SEGMENT_MARK, 1)[-1])
         except OSError:
             found = None
         if found is not None:

@@ -84,8 +84,11 @@ def main(config: dict) -> int:
     # a third of its CPU; a blocking read per message 0.1 ms per step more than batches, at
     # 20k particles). When the channel is full Zenoh holds the messages back (BLOCK: the stack
     # slows, nothing is lost).
+    # Remote messages only: its own "flushed" put, delivered in the putting thread, would block
+    # on a full channel that only this thread drains.
     sub = part.session.declare_subscriber(keys.run_keys(part.run_id),
-                                          zenoh.handlers.FifoChannel(QUEUE_MESSAGES))
+                                          zenoh.handlers.FifoChannel(QUEUE_MESSAGES),
+                                          allowed_origin=zenoh.Locality.REMOTE)
     log = McapLog(config["log"], config.get("metadata", {}))
     epoch = int(config.get("epoch_ns", time.time_ns()))
     bad = []
@@ -111,7 +114,7 @@ def main(config: dict) -> int:
         lt, seq = _times(msg, epoch, keys.attachment_step(sample.attachment))
         log.write(k, data, lt, seq, cls)
         newest[0] = max(newest[0], seq)
-        if k.endswith("/sph/loads"):
+        if k.endswith(("/sph/loads", "/sph/progress")):  # progress: a scene with no body
             part.clock.stepped(seq)
         elif k.endswith("/sph/particles"):
             newest[1] += 1
@@ -129,9 +132,19 @@ def main(config: dict) -> int:
     try:
         part.announce()
         last_flush = time.monotonic()
+        emptied = True
         while not part.stopped.is_set():
-            part.stopped.wait(DRAIN_EVERY_S)
-            while (sample := sub.try_recv()) is not None:
+            if emptied:  # (a sleep, not stopped.wait: the SIGTERM handler sets that event, and
+                time.sleep(DRAIN_EVERY_S)  # set() inside wait's own lock would never return)
+            emptied = False
+            # a batch ends when the channel is empty or a flush is due: a backlog the recorder
+            # cannot clear must not hold back the flushes (the launcher commits checkpoints by
+            # them, and a crash would lose more than a second)
+            while time.monotonic() - last_flush < FLUSH_EVERY_S:
+                sample = sub.try_recv()
+                if sample is None:
+                    emptied = True
+                    break
                 write(sample)
             if time.monotonic() - last_flush >= FLUSH_EVERY_S:
                 log.flush()

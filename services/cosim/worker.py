@@ -50,8 +50,12 @@ def main(argv=None) -> int:
     prof = cProfile.Profile()
     try:
         return prof.runcall(run, config)
-    finally:
-        prof.dump_stats(os.path.join(prof_dir, f"{argv[0]}.prof"))
+    finally:  # the main thread's Python (Zenoh's and the frame queue's threads are not in it)
+        try:
+            os.makedirs(prof_dir, exist_ok=True)
+            prof.dump_stats(os.path.join(prof_dir, f"{argv[0]}.prof"))
+        except OSError as e:  # a profile we cannot write must not change the exit code
+            print(f"{argv[0]}: DITCH_PROFILE: cannot write {prof_dir}: {e}", file=sys.stderr)
 
 
 if __name__ == "__main__":
