@@ -50,7 +50,10 @@ def run_once(scene, dp, end, in_process, env_extra, out_dir) -> dict:
     cmd = [sys.executable, "-m", "services.cli", "run", scene, "--dp", str(dp), "--end", str(end)]
     cmd += ["--in-process"] if in_process else ["--out", out_dir]
     env = dict(os.environ, **env_extra)
-    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    try:
+        r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=3600)
+    except subprocess.TimeoutExpired:
+        raise SystemExit(f"{' '.join(cmd)}: no result within an hour") from None
     text = r.stdout + r.stderr
     wall, steps = WALL.search(text), STEPS.search(text)
     if r.returncode != 0 or wall is None or steps is None:
@@ -73,6 +76,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     configs = [parse_config(c) for c in args.config]
+    names = [n for n, _ in configs]
+    if "in-process" in names or len(set(names)) != len(names):
+        raise SystemExit("--config: names must be distinct and not 'in-process' (the baseline)")
     rows = []
     with tempfile.TemporaryDirectory() as out:
         for dp in args.dp:
