@@ -46,6 +46,10 @@ def parse_config(text: str):
     return name, pairs
 
 
+def per_step(r: dict) -> float:
+    return r["wall_s"] / r["steps"]
+
+
 def run_once(scene, dp, end, in_process, env_extra, out_dir) -> dict:
     cmd = [sys.executable, "-m", "services.cli", "run", scene, "--dp", str(dp), "--end", str(end)]
     cmd += ["--in-process"] if in_process else ["--out", out_dir]
@@ -95,15 +99,13 @@ def main(argv=None) -> int:
                               f"{r['steps']} steps", file=sys.stderr)
             base = runs["in-process"]
             for n, _ in configs:
-                over = [100.0 * ((c["wall_s"] / c["steps"]) / (b["wall_s"] / b["steps"]) - 1.0)
-                        for b, c in zip(base, runs[n])]
-                best = 100.0 * (min(c["wall_s"] / c["steps"] for c in runs[n])
-                                / min(b["wall_s"] / b["steps"] for b in base) - 1.0)
+                over = [100.0 * (per_step(c) / per_step(b) - 1.0) for b, c in zip(base, runs[n])]
+                base_best = min(map(per_step, base))
+                best = 100.0 * (min(map(per_step, runs[n])) / base_best - 1.0)
                 ex = [c["exchange_ms"] for c in runs[n] if c["exchange_ms"] is not None]
                 rows.append({"dp": dp, "config": n, "particles": runs[n][0]["particles"],
                              "steps": runs[n][0]["steps"],
-                             "in_process_ms_per_step": round(1e3 * min(
-                                 b["wall_s"] / b["steps"] for b in base), 3),
+                             "in_process_ms_per_step": round(1e3 * base_best, 3),
                              "overhead_pct_best": round(best, 1),
                              "overhead_pct_median": round(statistics.median(over), 1),
                              "overhead_pct_rounds": [round(o, 1) for o in over],

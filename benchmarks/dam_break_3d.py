@@ -104,10 +104,11 @@ def main(argv=None) -> int:
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         n = run.p.n
+        n_fluid = int((run.p.kind == FLUID).sum())
         ps = n * run.wall_steps / run.wall_s
         rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
                      "pair_loop": "pair-once" if scene.sph.pair_once else "gather",
-                     "fluid_particles": int((run.p.kind == FLUID).sum()),
+                     "fluid_particles": n_fluid,
                      "list_builds": run.nlist.builds if run.nlist is not None else None,
                      "force_evaluations_per_step": scene.sph.force_evaluations, "particles": n, "steps": run.wall_steps,
                      "wall_s": round(run.wall_s, 3), "first_step_s": round(first, 3),
@@ -115,8 +116,7 @@ def main(argv=None) -> int:
                      "ns_per_particle_step": round(1e9 / ps, 1),
                      # the dam break's walls are a fixed number of layers: the finer the dp,
                      # the larger the fluid's share and the more pairs a particle has
-                     "ns_per_fluid_particle_step": round(
-                         1e9 * run.wall_s / (run.wall_steps * int((run.p.kind == FLUID).sum())), 1),
+                     "ns_per_fluid_particle_step": round(1e9 * run.wall_s / (run.wall_steps * n_fluid), 1),
                      "peak_bytes_per_particle": round(peak / n),
                      "start_s": args.start, "sim_time_s": run.t})
     info = {"benchmark": "dam-break-3d", "threads": numba.get_num_threads(), "cold_cache": args.cold,

@@ -338,15 +338,20 @@ class Stack:
              "endpoint": self.base["connect"] or self.base["router"],
              "authenticated": bool(self.creds), "tls": self.base["connect"].startswith("tls/")}))
 
-    def tail(self, comp: str, n: int = 5) -> str:
+    def log_lines(self, comp: str) -> list:
+        """The lines of this segment of a service's log (a resumed run's logs hold the earlier
+        segments too; the segment's mark left out); [] when it cannot be read."""
         try:
             text = (self.run_dir / f"{comp}.log").read_text()
-            lines = text.rsplit(SEGMENT_MARK, 1)[-1].strip().splitlines()[1:] \
-                if SEGMENT_MARK in text else text.strip().splitlines()
-            lines = [ln for ln in lines if not ln.startswith(CPU_MARK)]  # not why it stopped
-            return " | ".join(lines[-n:])
         except OSError:
-            return ""
+            return []
+        return text.rsplit(SEGMENT_MARK, 1)[-1].strip().splitlines()[1:] \
+            if SEGMENT_MARK in text else text.strip().splitlines()
+
+    def tail(self, comp: str, n: int = 5) -> str:
+        # the CPU line says nothing of why a service stopped
+        lines = [ln for ln in self.log_lines(comp) if not ln.startswith(CPU_MARK)]
+        return " | ".join(lines[-n:])
 
     def exited(self):
         """(component, exit code) of the first service that has exited, else None."""
@@ -478,12 +483,7 @@ def cpu_line(stack: Stack, mon: Monitor) -> str:
     service's log and the launcher's own clock: where a step's time goes beside the SPH's."""
     got = []
     for comp in stack.comps:
-        try:
-            # this segment's line only (a resumed run's logs hold the earlier segments too)
-            found = read_cpu_line((stack.run_dir / f"{comp}.log").read_text()
-                                  .rsplit(SEGMENT_MARK, 1)[-1])
-        except OSError:
-            found = None
+        found = read_cpu_line("\n".join(stack.log_lines(comp)))
         if found is not None:
             got.append(f"{comp} {found[1]:.3f}")
     mine = mon.clock.per_step()
