@@ -4,7 +4,10 @@ fresh process, interleaved round by round (the order turns each round, so a drif
 machine's speed falls on both alike). Reports per configuration the overhead of its best run
 against the best in-process run (this machine switches between two speeds ~1.5x apart, so the
 best of several runs is the one measure that holds), the median of the per-round overheads with
-each round's, the exchange wait per step the SPH service measured, and each process's CPU per
+each round's, the same for the fastest fifth of each run's 16-step windows ("fast5": the speed
+also drifts within a run, up to 2x over seconds, and the fastest windows of both runs are at the
+same machine speed; a step slowed by the stack's own interference is in every window alike, so
+it stays in the figure), the exchange wait per step the SPH service measured, and each process's CPU per
 step (`cpu/step` of the run's summary).
 
     python benchmarks/cosim_overhead.py                       # cube-drop-2d, dp 0.018 and 0.01
@@ -33,6 +36,7 @@ STEPS = re.compile(r"sim time\s+\S+ s in (\d+) steps")
 PARTICLES = re.compile(r"particles\s+(\d+)")
 EXCHANGE = re.compile(r"exchange\s+([0-9.]+) ms per step")
 CPU = re.compile(r"cpu/step\s+(.*)")
+FAST = re.compile(r"([0-9.]+) ms in the fastest fifth")
 
 
 def parse_config(text: str):
@@ -62,11 +66,12 @@ def run_once(scene, dp, end, in_process, env_extra, out_dir) -> dict:
     wall, steps = WALL.search(text), STEPS.search(text)
     if r.returncode != 0 or wall is None or steps is None:
         raise SystemExit(f"{' '.join(cmd)} failed (exit {r.returncode}):\n{text[-2000:]}")
-    ex, cpu = EXCHANGE.search(text), CPU.search(text)
+    ex, cpu, fast = EXCHANGE.search(text), CPU.search(text), FAST.search(text)
     return {"wall_s": float(wall.group(1)), "steps": int(steps.group(1)),
             "particles": int(PARTICLES.search(text).group(1)),
             "exchange_ms": float(ex.group(1)) if ex else None,
-            "cpu": cpu.group(1).strip() if cpu else ""}
+            "cpu": cpu.group(1).strip() if cpu else "",
+            "fast_ms": float(fast.group(1)) if fast else None}
 
 
 def main(argv=None) -> int:
@@ -103,12 +108,18 @@ def main(argv=None) -> int:
                 base_best = min(map(per_step, base))
                 best = 100.0 * (min(map(per_step, runs[n])) / base_best - 1.0)
                 ex = [c["exchange_ms"] for c in runs[n] if c["exchange_ms"] is not None]
+                # the fastest fifth of each run's 16-step windows: both sides at the machine's
+                # fast speed within one run (its speed also drifts within a run, over seconds)
+                fast = [100.0 * (c["fast_ms"] / b["fast_ms"] - 1.0) for b, c in zip(base, runs[n])
+                        if c["fast_ms"] and b["fast_ms"]]
                 rows.append({"dp": dp, "config": n, "particles": runs[n][0]["particles"],
                              "steps": runs[n][0]["steps"],
                              "in_process_ms_per_step": round(1e3 * base_best, 3),
                              "overhead_pct_best": round(best, 1),
                              "overhead_pct_median": round(statistics.median(over), 1),
                              "overhead_pct_rounds": [round(o, 1) for o in over],
+                             "overhead_pct_fast_median": round(statistics.median(fast), 1) if fast else None,
+                             "overhead_pct_fast_rounds": [round(o, 1) for o in fast],
                              "exchange_ms_median": round(statistics.median(ex), 3) if ex else None,
                              "cpu_per_step_last": runs[n][-1]["cpu"]})
     if args.json:
@@ -118,15 +129,18 @@ def main(argv=None) -> int:
     print(f"{args.scene} to t = {args.end:g} s: stepping time per step over the stack against the "
           f"bodies in-process, {args.rounds} interleaved rounds: best of each against best of the "
           f"other (this machine's speed is bimodal, ~1.5x), the median of the rounds' ratios, "
-          f"then each round")
+          f"the median of the rounds' ratios of their fastest fifth of 16-step windows (fast5), "
+          f"then each round (total; fast5)")
     print(f"{'dp':>6} {'particles':>10} {'config':>12} {'in-proc ms':>10} {'best':>7} {'median':>7} "
-          f"{'exchange ms':>11}  rounds")
+          f"{'fast5':>7} {'exchange ms':>11}  rounds")
     for r in rows:
         ex = f"{r['exchange_ms_median']:.3f}" if r["exchange_ms_median"] is not None else "-"
+        fast5 = "-" if r["overhead_pct_fast_median"] is None else f"{r['overhead_pct_fast_median']:.1f}%"
         print(f"{r['dp']:>6g} {r['particles']:>10,} {r['config']:>12} "
               f"{r['in_process_ms_per_step']:>10.2f} {r['overhead_pct_best']:>6.1f}% "
-              f"{r['overhead_pct_median']:>6.1f}% {ex:>11}  "
-              + " ".join(f"{o:+.1f}" for o in r["overhead_pct_rounds"]))
+              f"{r['overhead_pct_median']:>6.1f}% {fast5:>7} {ex:>11}  "
+              + " ".join(f"{o:+.1f}" for o in r["overhead_pct_rounds"]) + "; "
+              + " ".join(f"{o:+.1f}" for o in r["overhead_pct_fast_rounds"]))
         if r["cpu_per_step_last"]:
             print(f"{'':>30}cpu/step (last round): {r['cpu_per_step_last']}")
     return 0

@@ -13,6 +13,9 @@ second, ns per particle-step and per fluid particle-step, and peak array memory 
                                                       # interleaved A B A B
     python benchmarks/dam_break_3d.py --dp 0.02 --neighbours cell-list verlet-list --repeat 2
     python benchmarks/dam_break_3d.py --dp 0.02 --pair-loop gather pair-once --repeat 2
+    python benchmarks/dam_break_3d.py --dp 0.04 0.03 0.02 0.015 0.0125 0.01 --steps 20 --repeat 3
+                                      # the size sweep, 27k to 915k, each size once a round;
+                                      # the best round of each size and their spread
     python benchmarks/dam_break_3d.py --dp 0.03 --start 0.3   # mid-run: the splashing flow
                                       # from t = 0.3 s (the state is made once and cached)
 
@@ -76,7 +79,7 @@ def main(argv=None) -> int:
     import numba
     from services.scene import load_scene
     from services.assemble.run import build_run
-    from sph_engine.solver import advance
+    from sph_engine.solver import advance, restart_wall_clock
     from services.assemble.checkpoint import restore_fluid
     from sph_engine.kinds import FLUID
 
@@ -84,9 +87,11 @@ def main(argv=None) -> int:
     # loaded by a coarse build first, so tracemalloc's peak below is the run's own memory
     build_run(load_scene("dam-break-3d", {"sph.dp": 0.1}))
     rows = []
-    plan = [(dp, integ, nb, loop) for dp in sorted(args.dp, reverse=True)
-            for _ in range(args.repeat) for integ in args.integrator for nb in args.neighbours
-            for loop in args.pair_loop]
+    # rounds outermost: every size and variant once per round, so a drift of the machine's
+    # speed between rounds falls on all of them alike (the best of each is compared below)
+    plan = [(dp, integ, nb, loop) for _ in range(args.repeat)
+            for dp in sorted(args.dp, reverse=True) for integ in args.integrator
+            for nb in args.neighbours for loop in args.pair_loop]
     for dp, integ, nb, loop in plan:
         scene = load_scene("dam-break-3d", {"sph.dp": dp, "sph.integrator": integ,
                                             "sph.neighbours": nb, "sph.pair_loop": loop})
@@ -99,7 +104,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         advance(run, 10.0, max_steps=1)
         first = time.perf_counter() - t0
-        run.wall_s, run.wall_steps = 0.0, 0
+        restart_wall_clock(run)
         advance(run, 10.0, max_steps=args.steps)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
@@ -119,8 +124,12 @@ def main(argv=None) -> int:
                      "ns_per_fluid_particle_step": round(1e9 * run.wall_s / (run.wall_steps * n_fluid), 1),
                      "peak_bytes_per_particle": round(peak / n),
                      "start_s": args.start, "sim_time_s": run.t})
+    best = best_of(rows)
     info = {"benchmark": "dam-break-3d", "threads": numba.get_num_threads(), "cold_cache": args.cold,
-            "numba": numba.__version__, "python": sys.version.split()[0], "runs": rows}
+            "numba": numba.__version__, "python": sys.version.split()[0], "runs": rows,
+            "best": [{"integrator": k[0], "neighbours": k[1], "pair_loop": k[2], "dp": dp,
+                      "ns_per_particle_step": v[0], "ns_per_fluid_particle_step": v[1]}
+                     for k, by_dp in best.items() for dp, v in by_dp.items()]}
     if args.json:
         print(json.dumps(info))
         return 0
@@ -133,7 +142,26 @@ def main(argv=None) -> int:
               f"{r['first_step_s']:>10.2f} {r['particle_steps_per_s']:>11,} "
               f"{r['ns_per_particle_step']:>9} {r['ns_per_fluid_particle_step']:>8} "
               f"{r['peak_bytes_per_particle']:>10}")
+    if args.repeat > 1 or len(args.dp) > 1:
+        print(f"best of {args.repeat} round(s), ns per particle-step (per fluid particle-step):")
+        for (integ, nb, loop), by_dp in best.items():
+            cells = ", ".join(f"dp {dp:g} {v[0]:.0f} ({v[1]:.0f})" for dp, v in by_dp.items())
+            ns = [v[0] for v in by_dp.values()]
+            print(f"  {integ} / {nb} / {loop}: {cells}; largest / smallest {max(ns) / min(ns):.2f}")
     return 0
+
+
+def best_of(rows) -> dict:
+    """{(integrator, neighbours, pair loop): {dp: (best ns/particle-step, its ns/fluid
+    particle-step)}}: the fastest round of each size (this machine's speed switches between
+    two levels ~1.5x apart; the best round is the one that holds)."""
+    best = {}
+    for r in rows:
+        by_dp = best.setdefault((r["integrator"], r["neighbours"], r["pair_loop"]), {})
+        got = by_dp.get(r["dp"])
+        if got is None or r["ns_per_particle_step"] < got[0]:
+            by_dp[r["dp"]] = (r["ns_per_particle_step"], r["ns_per_fluid_particle_step"])
+    return best
 
 
 if __name__ == "__main__":

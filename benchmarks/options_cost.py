@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     import numba
     from services.assemble.run import build_run
     from services.scene import load_scene
-    from sph_engine.solver import advance
+    from sph_engine.solver import advance, restart_wall_clock
 
     names = ["defaults"] + [n for n in (args.only or OPTIONS) if n != "defaults"]
     ns = {n: [] for n in names}
@@ -58,7 +58,7 @@ def main(argv=None) -> int:
             scene = load_scene(args.scene, {"sph.dp": args.dp, **OPTIONS[name]})
             run = build_run(scene)
             advance(run, 1e9, max_steps=1)
-            run.wall_s, run.wall_steps = 0.0, 0
+            restart_wall_clock(run)
             advance(run, 1e9, max_steps=args.steps)
             ns[name].append(1e9 * run.wall_s / (run.wall_steps * run.p.n))
             info[name] = (run.p.n, scene.sph.force_evaluations)

@@ -100,6 +100,8 @@ class Run:
     dt_min: float = 0.0
     wall_s: float = 0.0      # seconds spent stepping ...
     wall_steps: int = 0      # ... over this many steps
+    step_windows: list = field(default_factory=list)  # wall seconds of each STEP_WINDOW steps
+    window_wall: float = 0.0  # wall seconds of the window under way
     mass0: float = 0.0
     stats: dict = field(default_factory=dict)
     bodies: tuple = ()       # BodyLink objects (see prepare), one per floating body
@@ -530,6 +532,16 @@ def check_tunnelling(run: Run, poses=None) -> None:
                 f"or dp too coarse; the repulsive boundary (boundary.body) also helps.")
 
 
+STEP_WINDOW = 16  # steps per window of the step-time record (Run.step_windows)
+
+
+def restart_wall_clock(run: Run, wall_s: float = 0.0, steps: int = 0) -> None:
+    """Time the stepping from here (the first step, which compiles or loads numba's cache, is
+    timed apart); wall_s, steps: what an earlier segment of the run already counted."""
+    run.wall_s, run.wall_steps = wall_s, steps
+    run.step_windows, run.window_wall = [], 0.0
+
+
 def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
             on_output: Optional[Callable[[Run], None]] = None,
             progress: Optional[Callable[[Run], None]] = None, max_steps: Optional[int] = None,
@@ -549,8 +561,13 @@ def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
         run.next_output = next_out
         t0 = time.perf_counter()
         step(run)
-        run.wall_s += time.perf_counter() - t0
+        took = time.perf_counter() - t0
+        run.wall_s += took
         run.wall_steps += 1
+        run.window_wall += took
+        if run.wall_steps % STEP_WINDOW == 0:
+            run.step_windows.append(run.window_wall)
+            run.window_wall = 0.0
         if on_step is not None:
             on_step(run)
         if progress is not None and t0 - last_progress > 1.0:

@@ -6,7 +6,7 @@ import numpy as np
 
 from sph_engine.diagnostics import monitors
 from sph_engine.kinds import BODY, FLUID
-from sph_engine.solver import Run, advance
+from sph_engine.solver import STEP_WINDOW, Run, advance, restart_wall_clock
 
 from ..scene import Scene
 from .bodies import inside_bodies
@@ -32,9 +32,23 @@ def summary(run: Run) -> str:
         f"particles   {p.n} ({int(fluid.sum())} fluid, {p.n - int(fluid.sum()) - n_body} wall, {n_body} body)",
         f"sim time    {run.t:.4f} s in {run.step} steps (last dt {run.dt:.3e} s, {run.dt_limit} limit)",
         f"wall time   {run.wall_s:.2f} s stepping, {ps:,.0f} particle-steps/s",
+        *step_time_line(run),
         f"fluid mass  {mass:.6g} kg (total mass change since start {p.mass.sum() - run.mass0:.1e} kg)",
         f"max speed   {float(np.sqrt((p.vel[:, fluid] ** 2).sum(0)).max()):.3f} m/s",
     ])
+
+
+def step_time_line(run: Run) -> list:
+    """The step's wall time: mean, median and the fastest fifth (20th percentile) of its
+    STEP_WINDOW-step windows. On a machine whose speed drifts within a run (this one: up to 2x
+    over seconds), the fastest fifth compares two runs at the same machine speed better than
+    their totals do. [] with fewer than five windows."""
+    if len(run.step_windows) < 5:
+        return []
+    ms = 1e3 * np.asarray(run.step_windows) / STEP_WINDOW
+    return [f"step time   {1e3 * run.wall_s / max(run.wall_steps, 1):.3f} ms mean, "
+            f"{np.median(ms):.3f} median, {np.quantile(ms, 0.2):.3f} ms in the fastest fifth "
+            f"of its {len(ms)} windows of {STEP_WINDOW} steps"]
 
 
 def timed_run(scene: Scene, on_output=None, output_dt=None, quiet=False, label=None,
@@ -50,7 +64,7 @@ def timed_run(scene: Scene, on_output=None, output_dt=None, quiet=False, label=N
     advance(run, scene.time.end, max_steps=1, on_output=on_output, output_dt=output_dt,
             on_step=on_step)
     first_step_s = time.perf_counter() - t0
-    run.wall_s, run.wall_steps = 0.0, 0
+    restart_wall_clock(run)
     if before_stepping is not None:
         before_stepping(run)
     label = f"{scene.name} dp={scene.sph.dp:g} " if label is None else label

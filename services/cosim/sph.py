@@ -8,7 +8,7 @@ import schemas
 from sph_engine.eos import pressure_field
 from sph_engine.kinds import FLUID
 from sph_engine.shapes import to_3d
-from sph_engine.solver import StabilityError, advance
+from sph_engine.solver import StabilityError, advance, restart_wall_clock
 
 from ..assemble import checkpoint
 from ..assemble.bodies import inside_bodies
@@ -259,7 +259,7 @@ def _work(part) -> None:
         part.clock.stepped(run.step)
         if "s" not in first:
             first["s"] = run.wall_s - first["wall"]
-            run.wall_s, run.wall_steps = first["wall"], run.wall_steps - 1
+            restart_wall_clock(run, first["wall"], run.wall_steps - 1)
             if links:
                 first["wait_s"] = links[0].wait_s - first["wait"]
                 links[0].wait_s = first["wait"]

@@ -258,7 +258,7 @@ def standing_wave(dps, quiet=False, overrides=None, plot=None) -> dict:
     antisymmetric part: mode 1 alone)."""
     import time
     from sph_engine.probes import surface_at
-    from sph_engine.solver import advance
+    from sph_engine.solver import advance, restart_wall_clock
     runs = []
     for dp in dps:
         scene = case_scene(SCENE, dp, overrides)
@@ -273,7 +273,7 @@ def standing_wave(dps, quiet=False, overrides=None, plot=None) -> dict:
         t0 = time.perf_counter()
         advance(run, 1e-12, max_steps=1)  # compile (or load the cache) apart from the stepping
         compile_s = time.perf_counter() - t0
-        run.wall_s, run.wall_steps = 0.0, 0
+        restart_wall_clock(run)
         advance(run, STANDING_PERIODS * wave.period, output_dt=wave.period / 40, on_output=sample)
         t, lv = np.array(t), np.array(lv)
         amps, decay, measured = standing_decay(t, 0.5 * (lv[:, 0] - lv[:, 1]), wave.omega,
