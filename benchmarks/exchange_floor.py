@@ -1,12 +1,14 @@
 """The floor of the stack's per-step exchange: the step protocol's round trip (loads out, state
 back) between two processes with no SPH in them, through a router as the stack runs (services
-are clients of the launcher's router) and directly between two peers; with and without a third
+are clients of the launcher's router), the same with a direct link between the two stepping
+processes for their step inputs, and directly between peers (no router); with and without a third
 process subscribed to both keys (the recorder's place). Reports the round trip and the CPU
 each process spends per step, which on a 2-core machine the SPH's threads lose.
 
     python benchmarks/exchange_floor.py                # 3000 round trips per topology
     python benchmarks/exchange_floor.py --steps 5000 --json
     python benchmarks/exchange_floor.py --handler channel
+    python benchmarks/exchange_floor.py --handler channel --topology router hybrid
 
 The messages are the stack's own (schemas.Loads and schemas.BodyState, step publishers: RELIABLE,
 BLOCK, real-time priority, express) and every session is configured by services/cosim/transport.py.
@@ -36,6 +38,24 @@ def _session(listen=(), connect=(), router=""):
                                        mode="peer"))
 
 
+def _sessions(conf):
+    """(session for the step input, [sessions the step output goes out on]): one session, or
+    with conf["direct"] ("listen" or "connect", endpoint) the router's plus a direct link
+    between the two stepping processes (the input on the link, the output on both)."""
+    import zenoh
+    from services.cosim import transport
+    conf = dict(conf)
+    direct = conf.pop("direct", None)
+    s = _session(**conf)
+    if direct is None:
+        return s, [s]
+    how, where = direct
+    d = zenoh.open(transport.config(listen=[where] if how == "listen" else [],
+                                    connect=[where] if how == "connect" else [],
+                                    mode="peer" if how == "listen" else "client"))
+    return d, [d, s]
+
+
 def _inbox(s, key, handler):
     """(subscriber, get(timeout) -> payload bytes): a Python callback filling a queue.Queue (as
     the services' Inbox did) or a queue.SimpleQueue (C, no Python-level condition), or Zenoh's
@@ -54,9 +74,9 @@ def _fluid(conf, steps, ready, go, out, handler):
     import numpy as np
     import schemas
     from services.cosim import keys
-    s = _session(**conf)
+    s, outs = _sessions(conf)
     sub, get = _inbox(s, "floor/body/state", handler)
-    pub = keys.step_publisher(s, "floor/sph/loads")
+    pubs = [keys.step_publisher(o, "floor/sph/loads") for o in outs]
     ready.set()
     go.wait()
     time.sleep(0.5)  # the others' subscriptions have propagated
@@ -65,8 +85,10 @@ def _fluid(conf, steps, ready, go, out, handler):
     c0, w0 = _cpu(), time.perf_counter()
     for k in range(steps):
         t = time.perf_counter()
-        pub.put(schemas.encode(schemas.Loads(step=k, sim_time=1e-4 * k, dt=1e-4,
-                                             force=schemas.vec3(f), moment=schemas.vec3(f))))
+        data = schemas.encode(schemas.Loads(step=k, sim_time=1e-4 * k, dt=1e-4,
+                                            force=schemas.vec3(f), moment=schemas.vec3(f)))
+        for pub in pubs:
+            pub.put(data)
         msg = schemas.decode(schemas.BodyState, get(10.0))
         assert msg.step == k + 1
         rt.append(time.perf_counter() - t)
@@ -81,9 +103,9 @@ def _body(conf, steps, ready, go, out, handler):
     import numpy as np
     import schemas
     from services.cosim import keys
-    s = _session(**conf)
+    s, outs = _sessions(conf)
     sub, get = _inbox(s, "floor/sph/loads", handler)
-    pub = keys.step_publisher(s, "floor/body/state")
+    pubs = [keys.step_publisher(o, "floor/body/state") for o in outs]
     ready.set()
     go.wait()
     x = np.array([1.0, 2.0, 3.0])
@@ -92,11 +114,13 @@ def _body(conf, steps, ready, go, out, handler):
         loads = schemas.decode(schemas.Loads, get(30.0))
         if c0 is None:
             c0 = _cpu()
-        pub.put(schemas.encode(schemas.BodyState(
+        data = schemas.encode(schemas.BodyState(
             step=loads.step + 1, sim_time=loads.sim_time + loads.dt, position=schemas.vec3(x),
             orientation=schemas.quat([1.0, 0, 0, 0]), velocity=schemas.vec3(x),
             angular_velocity=schemas.vec3(x), acceleration=schemas.vec3(x),
-            angular_acceleration=schemas.vec3(x))))
+            angular_acceleration=schemas.vec3(x)))
+        for pub in pubs:
+            pub.put(data)
     out.put({"side": "body", "cpu_s": _cpu() - c0})
     time.sleep(0.3)
     sub.undeclare()
@@ -137,13 +161,17 @@ def measure(topology: str, steps: int, recorder: bool, handler: str = "callback"
     out, go, stop = ctx.Queue(), ctx.Event(), ctx.Event()
     procs, readies = [], []
     ports = [transport.free_port() for _ in range(3)]
-    if topology == "router":
+    if topology in ("router", "hybrid"):
         r = ctx.Event()
         router = ctx.Process(target=_router, args=(ports[0], r, stop, out))
         router.start()
         r.wait(30)
         where = transport.endpoint(ports[0])
         confs = [{"router": where}] * 3
+        if topology == "hybrid":  # a direct link between the two stepping processes
+            link = transport.endpoint(ports[1])
+            confs = [{"router": where, "direct": ("listen", link)},
+                     {"router": where, "direct": ("connect", link)}, {"router": where}]
     else:  # peers: the fluid listens, the others connect to it and to each other
         e = [transport.endpoint(p) for p in ports]
         confs = [{"listen": [e[0]]}, {"listen": [e[1]], "connect": [e[0]]},
@@ -156,6 +184,8 @@ def measure(topology: str, steps: int, recorder: bool, handler: str = "callback"
         p.start()
         readies.append(ready)
         procs.append(p)
+        if topology == "hybrid":  # the link's listener first: a client's open needs it up
+            ready.wait(60)
     for r in readies:
         r.wait(60)
     time.sleep(0.5)
@@ -186,9 +216,14 @@ def main(argv=None) -> int:
                     choices=("callback", "simplequeue", "channel"),
                     help="how a waiting process gets its message: a Python callback filling a "
                          "queue (the services' Inbox) or Zenoh's FIFO channel")
+    ap.add_argument("--topology", nargs="+", default=["router", "hybrid", "peers"],
+                    choices=("router", "hybrid", "peers"),
+                    help="router: every process a client of a router (the stack); hybrid: the "
+                         "same plus a direct link between the two stepping processes, which "
+                         "carries their step inputs (outputs go out on both); peers: no router")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    rows = [measure(t, args.steps, rec, h) for t in ("router", "peers") for rec in (False, True)
+    rows = [measure(t, args.steps, rec, h) for t in args.topology for rec in (False, True)
             for h in args.handler]
     if args.json:
         print(json.dumps({"benchmark": "exchange-floor", "cpus": os.cpu_count(), "runs": rows}))
