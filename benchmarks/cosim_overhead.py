@@ -6,8 +6,8 @@ against the best in-process run (this machine switches between two speeds ~1.5x 
 best of several runs is the one measure that holds), the median of the per-round overheads with
 each round's, the same for the fastest fifth of each run's 16-step windows ("fast5": the speed
 also drifts within a run, up to 2x over seconds, and the fastest windows of both runs are at the
-same machine speed; a step slowed by the stack's own interference is in every window alike, so
-it stays in the figure), the exchange wait per step the SPH service measured, and each process's CPU per
+same machine speed; a cost of every step stays in it, but one of a few steps, such as the
+frames written at output times, may fall in the slower windows and out of it), the exchange wait per step the SPH service measured, and each process's CPU per
 step (`cpu/step` of the run's summary).
 
     python benchmarks/cosim_overhead.py                       # cube-drop-2d, dp 0.018 and 0.01

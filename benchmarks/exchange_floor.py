@@ -49,7 +49,7 @@ def _sessions(conf):
     s = _session(**conf)
     if direct is None:
         return s, [s]
-    how, where = direct
+    how, where = direct  # (the stack has no such link: see the README, 2026-12-21 (2))
     d = zenoh.open(transport.config(listen=[where] if how == "listen" else [],
                                     connect=[where] if how == "connect" else [],
                                     mode="peer" if how == "listen" else "client"))
@@ -95,7 +95,8 @@ def _fluid(conf, steps, ready, go, out, handler):
     out.put({"side": "fluid", "cpu_s": _cpu() - c0, "wall_s": time.perf_counter() - w0,
              "round_trip_us": [1e6 * statistics.median(rt), 1e6 * sorted(rt)[int(0.9 * len(rt))]]})
     sub.undeclare()
-    s.close()
+    for o in {id(x): x for x in [s, *outs]}.values():
+        o.close()
 
 
 def _body(conf, steps, ready, go, out, handler):
@@ -124,7 +125,8 @@ def _body(conf, steps, ready, go, out, handler):
     out.put({"side": "body", "cpu_s": _cpu() - c0})
     time.sleep(0.3)
     sub.undeclare()
-    s.close()
+    for o in {id(x): x for x in [s, *outs]}.values():
+        o.close()
 
 
 def _listener(conf, steps, ready, go, out, handler):

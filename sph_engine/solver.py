@@ -101,7 +101,8 @@ class Run:
     wall_s: float = 0.0      # seconds spent stepping ...
     wall_steps: int = 0      # ... over this many steps
     step_windows: list = field(default_factory=list)  # wall seconds of each STEP_WINDOW steps
-    window_wall: float = 0.0  # wall seconds of the window under way
+    window_wall: float = 0.0  # wall seconds of the window under way ...
+    window_steps: int = 0     # ... and its steps
     mass0: float = 0.0
     stats: dict = field(default_factory=dict)
     bodies: tuple = ()       # BodyLink objects (see prepare), one per floating body
@@ -539,7 +540,7 @@ def restart_wall_clock(run: Run, wall_s: float = 0.0, steps: int = 0) -> None:
     """Time the stepping from here (the first step, which compiles or loads numba's cache, is
     timed apart); wall_s, steps: what an earlier segment of the run already counted."""
     run.wall_s, run.wall_steps = wall_s, steps
-    run.step_windows, run.window_wall = [], 0.0
+    run.step_windows, run.window_wall, run.window_steps = [], 0.0, 0
 
 
 def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
@@ -565,9 +566,10 @@ def advance(run: Run, t_end: float, output_dt: Optional[float] = None,
         run.wall_s += took
         run.wall_steps += 1
         run.window_wall += took
-        if run.wall_steps % STEP_WINDOW == 0:
+        run.window_steps += 1
+        if run.window_steps == STEP_WINDOW:
             run.step_windows.append(run.window_wall)
-            run.window_wall = 0.0
+            run.window_wall, run.window_steps = 0.0, 0
         if on_step is not None:
             on_step(run)
         if progress is not None and t0 - last_progress > 1.0:

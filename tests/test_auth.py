@@ -222,39 +222,3 @@ def test_a_bad_tls_folder_is_exit_2_naming_the_file(tmp_path, capsys):
     assert main(["tls", "init", str(tmp_path / "x"), "--listen", "tcp/0.0.0.0:7447"]) == 2
     assert main(["run", "floating-cube-2d", "--tls-dir", str(folder)]) == 2  # no --router
     assert "give --router" in capsys.readouterr().err
-
-
-def test_a_direct_link_admits_only_its_member_and_only_on_its_own_keys():
-    """The SPH's direct-link listener (auth.secure_link): a password drawn for the link alone;
-    no stranger, no wrong password, and the body publishes only on the body's keys."""
-    users = auth.link_credentials(["body"])
-    port = transport.free_port()
-    conf = transport.config(listen=[transport.endpoint(port)], mode="peer")
-    forget = auth.secure_link(conf, RUN, users)
-    sph = zenoh.open(conf)
-    forget()
-    heard = []
-    sub = sph.declare_subscriber(keys.run_keys(RUN),
-                                 lambda s: heard.append((str(s.key_expr), s.payload.to_bytes())))
-    endpoint = transport.endpoint(port)
-    try:
-        with pytest.raises(zenoh.ZError):
-            _client(endpoint)
-        with pytest.raises(zenoh.ZError):
-            _client(endpoint, "body", users["body"] + "x")
-        with pytest.raises(zenoh.ZError):
-            _client(endpoint, "sph", users["body"])  # a user the link does not know
-        body = _client(endpoint, "body", users["body"])
-        try:
-            time.sleep(0.3)
-            body.put(keys.key(RUN, "body", "state"), b"body's own")
-            body.put(keys.key(RUN, "sph", "loads"), b"forged")
-            body.put(keys.key(RUN, "launcher", "control"), b"forged stop")
-            _settle(lambda: len(heard) >= 1)
-            time.sleep(0.3)
-            assert heard == [(keys.key(RUN, "body", "state"), b"body's own")]
-        finally:
-            body.close()
-    finally:
-        sub.undeclare()
-        sph.close()

@@ -12,7 +12,7 @@ import pytest
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from services.cosim.launcher import DIRECT_LINK_ENV, direct_link, launch
+from services.cosim.launcher import launch
 from services.scene import SceneError, load_scene
 from services.assemble.run import build_run
 from sph_engine.solver import advance
@@ -60,10 +60,9 @@ def test_end_to_end_every_step_once_in_order(tmp_path):
     assert all(k.startswith(f"ditch/{res.run_id}/") for k in log)
 
 
-@pytest.mark.parametrize("method, integrator, link", [
-    ("dbc", "symplectic", "direct"), ("mdbc", "symplectic", "direct"), ("dbc", "verlet", "direct"),
-    ("dbc", "symplectic", "router")])
-def test_cosim_trajectory_equals_in_process(tmp_path, monkeypatch, method, integrator, link):
+@pytest.mark.parametrize("method, integrator", [("dbc", "symplectic"), ("mdbc", "symplectic"),
+                                                ("dbc", "verlet")])
+def test_cosim_trajectory_equals_in_process(tmp_path, method, integrator):
     # through the water impact at t = 0.32 s; mDBC takes the body geometry over the link too;
     # a one-evaluation integrator exchanges the loads at n once per step, as the symplectic
     # scheme exchanges those at n+1/2
@@ -72,12 +71,8 @@ def test_cosim_trajectory_equals_in_process(tmp_path, monkeypatch, method, integ
     run = build_run(load_scene("cube-drop-2d", over))
     advance(run, 0.4)
     ref = run.bodies[0].state
-    # the step messages on the SPH-body direct link (the default), or all through the router
-    monkeypatch.setenv(DIRECT_LINK_ENV, "1" if link == "direct" else "0")
     res = launch("cube-drop-2d", over, out_dir=str(tmp_path), quiet=True)
     assert res.ok, res.message
-    sph_log = (res.log.parent / "sph.log").read_text()
-    assert ("sph: direct link listening on tcp/127.0.0.1:" in sph_log) == (link == "direct")
     s = res.final_state
     x = np.array([s.position.x, s.position.y, s.position.z])
     v = np.array([s.velocity.x, s.velocity.y, s.velocity.z])
@@ -247,21 +242,3 @@ def test_services_can_use_a_zenoh_router(tmp_path):
     assert res.ok, res.message
     log, _ = read_log(res.log)
     assert [m.step for _, _, m in topic(log, "/body/state")] == list(range(res.progress["steps"] + 1))
-
-
-def test_direct_link_only_on_loopback_runs_with_a_body(monkeypatch):
-    """The SPH listens, the body connects with a password of the link's own; none over a
-    user's router, with --tls, without a body, or with DITCH_DIRECT_LINK=0."""
-    monkeypatch.delenv(DIRECT_LINK_ENV, raising=False)
-    link = direct_link(["recorder", "sph", "body", "rotor"])
-    assert set(link) == {"sph", "body"}
-    assert link["sph"]["listen"] == link["body"]["connect"]
-    assert link["sph"]["listen"].startswith("tcp/127.0.0.1:")
-    assert link["sph"]["users"] == {"body": link["body"]["password"]}
-    assert link["sph"]["inputs"] == ["body/state"] and link["body"]["inputs"] == ["sph/loads"]
-    assert direct_link(["recorder", "sph", "body"])["body"]["password"] != link["body"]["password"]
-    assert direct_link(["recorder", "sph"]) == {}
-    assert direct_link(["recorder", "sph", "body"], router="tcp/10.0.0.1:7447") == {}
-    assert direct_link(["recorder", "sph", "body"], tls=True) == {}
-    monkeypatch.setenv(DIRECT_LINK_ENV, "0")
-    assert direct_link(["recorder", "sph", "body"]) == {}

@@ -210,3 +210,7 @@ def test_step_windows_record_the_stepping_and_restart_with_the_wall_clock():
     restart_wall_clock(run, 2.0, 7)  # a resumed segment's earlier time is kept
     assert (run.wall_s, run.wall_steps, run.step_windows, run.window_wall) == (2.0, 7, [], 0.0)
     assert step_time_line(run) == []  # fewer than five windows: no line
+    # ... and its windows are whole ones of its own steps (not aligned to the earlier count)
+    advance(run, 1.0, max_steps=STEP_WINDOW)
+    assert len(run.step_windows) == 1 and run.window_steps == 0
+    assert run.step_windows[0] == pytest.approx(run.wall_s - 2.0)

@@ -15,12 +15,6 @@ read in /proc/<pid>/cmdline), and opens its router with
     subscribe to the run's keys and receives them. So the body cannot forge fluid loads, nor
     the rotor a stop of the run: each service accepts a key only from the component owning it.
 
-The SPH-body direct link (launcher.direct_link: the step's loads and body state skip the
-router) has its own lock of the same kind: the SPH's listener knows one user, the body, with a
-password drawn for that link alone (`link_credentials`; the SPH never learns the body's router
-password, so it cannot join the router as the body), and `secure_link` applies the same access
-control to it: the body publishes only the body's keys.
-
 With `ditch run --tls` every link is also TLS with mutual authentication: the launcher makes a
 certificate authority for the run, a certificate for its router and one per service (common
 name = the component), all in memory; each service gets the CA and its own key and certificate
@@ -159,51 +153,23 @@ def access_control(run_id: str, components, tls: bool = False) -> dict:
             "policies": policies}
 
 
-def _users_file(users: dict):
-    """(path, forget): Zenoh's user/password dictionary in a new file only this user can read;
-    forget() deletes it (once the session that reads it is open)."""
+def secure_router(conf, run_id: str, creds: dict, certs: dict = None):
+    """Add authentication and access control (and with certs, from `pki`, mutual TLS) to the
+    launcher's router config; returns a function to call once the router is open (it deletes
+    the dictionary file)."""
+    members = [c for c in creds if c != LAUNCHER]
     folder = tempfile.mkdtemp(prefix="ditch-auth-")  # 0700: only this user
     path = os.path.join(folder, "users")
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w") as f:
-        f.write("".join(f"{u}:{pw}\n" for u, pw in users.items()))
-
+        f.write("".join(f"{creds[c]['user']}:{creds[c]['password']}\n" for c in members))
     def forget():
         try:
             os.unlink(path)
             os.rmdir(folder)
         except OSError:
             pass
-    return path, forget
 
-
-def link_credentials(components) -> dict:
-    """{component: password} for the connecting ends of one direct link: drawn for that link
-    alone, so its listener learns no password that opens the router or another link."""
-    return {c: secrets.token_urlsafe(32) for c in components}
-
-
-def secure_link(conf, run_id: str, users: dict):
-    """Authentication and access control for a stepping service's direct-link listener (the
-    SPH's, which the body connects to): only `users` ({component: password}, link_credentials)
-    get in, each publishing only its own component's keys, the same rules as the router's.
-    Returns forget(), to call once the session is open (it deletes the dictionary file)."""
-    path, forget = _users_file(users)
-    try:
-        conf.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": path}))
-        conf.insert_json5("access_control", json.dumps(access_control(run_id, list(users))))
-    except BaseException:
-        forget()
-        raise
-    return forget
-
-
-def secure_router(conf, run_id: str, creds: dict, certs: dict = None):
-    """Add authentication and access control (and with certs, from `pki`, mutual TLS) to the
-    launcher's router config; returns a function to call once the router is open (it deletes
-    the dictionary file)."""
-    members = [c for c in creds if c != LAUNCHER]
-    path, forget = _users_file({creds[c]["user"]: creds[c]["password"] for c in members})
     me = creds[LAUNCHER]
     try:
         conf.insert_json5("transport/auth/usrpwd", json.dumps(

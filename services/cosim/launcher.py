@@ -290,11 +290,10 @@ class Stack:
     and stop them all (the recorder last, so it hears every other message)."""
 
     def __init__(self, run_dir: Path, comps: list, base: dict, recorder_extra: dict, control,
-                 creds: dict = None, links: dict = None):
+                 creds: dict = None):
         self.run_dir, self.comps, self.base = run_dir, comps, base
         self.recorder_extra, self.control = recorder_extra, control
         self.creds = creds or {}
-        self.links = links or {}  # {component: its end of the direct link} (direct_link)
         self.procs = {}
 
     def spawn(self, comp: str) -> None:
@@ -304,8 +303,6 @@ class Stack:
             if "tls" in mine:
                 cfg["tls"] = mine.pop("tls")
             cfg["auth"] = mine
-        if comp in self.links:
-            cfg["link"] = self.links[comp]
         errf = open(self.run_dir / f"{comp}.log", "a")  # a resumed run adds to them
         if self.base.get("resume_step") is not None:
             errf.write(f"{SEGMENT_MARK} resumed at step {self.base['resume_step']}\n")
@@ -550,26 +547,6 @@ def supervise(stack: Stack, mon: Monitor, deadline_s: float, first_step_timeout_
             bar(SimpleNamespace(t=prog.sim_time, step=prog.step))
 
 
-DIRECT_LINK_ENV = "DITCH_DIRECT_LINK"  # "0": every step message through the router (an A B)
-
-
-def direct_link(comps, router: str = "", tls: bool = False) -> dict:
-    """{component: its end} of the direct link between the SPH and the body: the loads of a
-    step go out and the body state comes back on it, not through the router (the recorder
-    and the launcher still get both through the router: each is sent on both). The SPH listens
-    on a free loopback port; the body connects with a password drawn for this link alone.
-    No link over a user's router (the services may be on other hosts), with --tls (the link
-    is plain TCP: every link of such a run is TLS) or with DITCH_DIRECT_LINK=0."""
-    if router or tls or "body" not in comps or os.environ.get(DIRECT_LINK_ENV, "1") == "0":
-        return {}
-    where = transport.endpoint(transport.free_port())
-    users = auth.link_credentials(["body"])
-    return {"sph": {"listen": where, "users": users, "inputs": ["body/state"],
-                    "outputs": ["loads"]},
-            "body": {"connect": where, "user": "body", "password": users["body"],
-                     "inputs": ["sph/loads"], "outputs": ["state"]}}
-
-
 def run_metadata(scene: Scene, run_id: str) -> dict:
     """What the recorder writes into the log's metadata: the resolved scene and provenance."""
     return {"scene": to_toml(scene_to_dict(scene)), "run_id": run_id, "git_commit": git_commit(),
@@ -673,8 +650,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     if certs:  # each service's own key and certificate go with its password, through stdin
         creds = {c: dict(v, tls=auth.tls_client(certs["ca"], *certs[c])) if c in certs else v
                  for c, v in creds.items()}
-    stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": meta}, control, creds,
-                  direct_link(comps, router, tls))
+    stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": meta}, control, creds)
     saving = [c for c in comps if c != "recorder"]
     committed = [None if resume is None else resume.step]
 

@@ -110,30 +110,8 @@ class Inbox:
             return msg
 
 
-class Fanout:
-    """One step output sent on the direct link (its reader, first: the critical path) and
-    through the router (the recorder, the launcher)."""
-
-    def __init__(self, *pubs):
-        self.pubs = pubs
-
-    def put(self, *args, **kwargs):
-        for pub in self.pubs:
-            pub.put(*args, **kwargs)
-
-    def undeclare(self):
-        for pub in self.pubs:
-            pub.undeclare()
-
-
-LINK_RETRY_S = 0.1  # how often a link's connecting side tries again while its listener starts
-
-
 class Participant:
-    """A service's session. config: run_id, connect (endpoint), router, component; and "link",
-    a direct link to the other stepping service (launcher.direct_link): {"listen": endpoint,
-    "users": {component: password}} or {"connect": endpoint, "user", "password"}, with
-    "inputs" (["component/topic"], read on the link) and "outputs" ([topic], sent on both)."""
+    """A service's session. config: run_id, connect (endpoint), router, component."""
 
     def __init__(self, config: dict):
         self.config = config
@@ -155,60 +133,10 @@ class Participant:
             keys.key(self.run_id, "launcher", "control"), self._on_control)
         self._token = None
         self.clock = StepClock()
-        self.link = config.get("link") or None
-        self.link_session = None  # opened by the first inbox or publisher on the link
-        self._link_pubs = []  # the link's publishers: matched before the token is declared
-
-    def _link(self):
-        """The direct link's session, opened on first use: the listening side authenticates
-        who connects and lets each publish its own keys only (auth.secure_link); the
-        connecting side tries until the listener is up (its service may still be importing)."""
-        if self.link_session is None:
-            self.link_session = self._open_link(self.config.get("start_timeout_s", 120.0))
-            end = self.link.get("listen") or self.link.get("connect")
-            print(f"{self.component}: direct link {'listening on' if 'listen' in self.link else 'to'} "
-                  f"{end} for {', '.join(self.link.get('inputs', ()))} in and "
-                  f"{', '.join(self.link.get('outputs', ()))} out", file=sys.stderr, flush=True)
-        return self.link_session
-
-    def _open_link(self, timeout: float):
-        from . import auth
-        link = self.link
-        if "listen" in link:
-            conf = transport.config(listen=[link["listen"]], mode="peer")
-            forget = auth.secure_link(conf, self.run_id, link["users"])
-            try:
-                return zenoh.open(conf)
-            finally:
-                forget()  # the session has read its users: the file goes
-        until = time.monotonic() + timeout
-        while True:
-            try:
-                return zenoh.open(transport.config(
-                    connect=[link["connect"]], mode="client",
-                    auth={"user": link["user"], "password": link["password"]}))
-            except zenoh.ZError as e:
-                self.raise_if_stopped()
-                if time.monotonic() >= until:
-                    raise RuntimeError(f"{self.component}: no direct link to "
-                                       f"{link['connect']} within {timeout:g} s: "
-                                       f"{str(e).split(' at /')[0]}") from None
-                time.sleep(LINK_RETRY_S)
 
     def announce(self):
         """Declare the liveliness token: the launcher starts the run when all are up. Call it
-        after declaring every subscriber, so they are known before anyone publishes; with a
-        direct link, once its reader's subscriptions have reached this end too (both ends wait
-        so, before their tokens: the start barrier holds for the link as for the router)."""
-        timeout = self.config.get("start_timeout_s", 120.0)
-        until = time.monotonic() + timeout
-        for key, pub in self._link_pubs:
-            while not pub.matching_status.matching:
-                self.raise_if_stopped()
-                if time.monotonic() >= until:
-                    raise TimeoutError(f"{self.component}: nobody subscribed to {key} on the "
-                                       f"direct link within {timeout:g} s")
-                time.sleep(0.01)
+        after declaring every subscriber, so they are known before anyone publishes."""
         self._token = self.session.liveliness().declare_token(
             keys.liveliness_key(self.run_id, self.component))
 
@@ -264,21 +192,11 @@ class Participant:
             raise Aborted(self.stop_reason)
 
     def inbox(self, component: str, topic: str) -> Inbox:
-        """The step messages of component/topic: on the direct link where it carries them."""
-        on_link = self.link is not None and f"{component}/{topic}" in self.link.get("inputs", ())
-        return Inbox(self._link() if on_link else self.session,
-                     keys.key(self.run_id, component, topic), keys.TOPICS[(component, topic)],
-                     self)
+        return Inbox(self.session, keys.key(self.run_id, component, topic),
+                     keys.TOPICS[(component, topic)], self)
 
     def publisher(self, topic: str):
-        """A step publisher of this component's topic; a link output goes on both sessions."""
-        k = keys.key(self.run_id, self.component, topic)
-        pub = keys.step_publisher(self.session, k)
-        if self.link is None or topic not in self.link.get("outputs", ()):
-            return pub
-        direct = keys.step_publisher(self._link(), k)
-        self._link_pubs.append((k, direct))
-        return Fanout(direct, pub)
+        return keys.step_publisher(self.session, keys.key(self.run_id, self.component, topic))
 
     def close(self):
         self._closing.set()
@@ -288,11 +206,6 @@ class Participant:
             self.session.close()
         except Exception:
             pass
-        if self.link_session is not None:
-            try:
-                self.link_session.close()
-            except Exception:
-                pass
 
 
 def serve(config: dict, work, on_error=None) -> int:
