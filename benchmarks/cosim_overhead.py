@@ -4,10 +4,11 @@ fresh process, interleaved round by round (the order turns each round, so a drif
 machine's speed falls on both alike). Reports per configuration the overhead of its best run
 against the best in-process run (this machine switches between two speeds ~1.5x apart, so the
 best of several runs is the one measure that holds), the median of the per-round overheads with
-each round's, the same for the fastest fifth of each run's 16-step windows ("fast5": the speed
-also drifts within a run, up to 2x over seconds, and the fastest windows of both runs are at the
-same machine speed; a cost of every step stays in it, but one of a few steps, such as the
-frames written at output times, may fall in the slower windows and out of it), the exchange wait per step the SPH service measured, and each process's CPU per
+each round's, the same for the fastest fifth of each run's 16-step windows ("fast5": the
+speed also drifts within a run, up to 2x over seconds, and the fastest windows of both runs are
+at the same machine speed; a cost of every step stays in it, an occasional one, such as the
+recorder's flush or a burst of another thread, may fall in the slower windows and out of it),
+the exchange wait per step the SPH service measured, and each process's CPU per
 step (`cpu/step` of the run's summary).
 
     python benchmarks/cosim_overhead.py                       # cube-drop-2d, dp 0.018 and 0.01
@@ -110,16 +111,18 @@ def main(argv=None) -> int:
                 ex = [c["exchange_ms"] for c in runs[n] if c["exchange_ms"] is not None]
                 # the fastest fifth of each run's 16-step windows: both sides at the machine's
                 # fast speed within one run (its speed also drifts within a run, over seconds)
-                fast = [100.0 * (c["fast_ms"] / b["fast_ms"] - 1.0) for b, c in zip(base, runs[n])
-                        if c["fast_ms"] and b["fast_ms"]]
+                fast = [100.0 * (c["fast_ms"] / b["fast_ms"] - 1.0)
+                        if c["fast_ms"] and b["fast_ms"] else None  # a run of < 80 steps
+                        for b, c in zip(base, runs[n])]
+                got = [o for o in fast if o is not None]
                 rows.append({"dp": dp, "config": n, "particles": runs[n][0]["particles"],
                              "steps": runs[n][0]["steps"],
                              "in_process_ms_per_step": round(1e3 * base_best, 3),
                              "overhead_pct_best": round(best, 1),
                              "overhead_pct_median": round(statistics.median(over), 1),
                              "overhead_pct_rounds": [round(o, 1) for o in over],
-                             "overhead_pct_fast_median": round(statistics.median(fast), 1) if fast else None,
-                             "overhead_pct_fast_rounds": [round(o, 1) for o in fast],
+                             "overhead_pct_fast_median": round(statistics.median(got), 1) if got else None,
+                             "overhead_pct_fast_rounds": [None if o is None else round(o, 1) for o in fast],
                              "exchange_ms_median": round(statistics.median(ex), 3) if ex else None,
                              "cpu_per_step_last": runs[n][-1]["cpu"]})
     if args.json:
@@ -140,7 +143,7 @@ def main(argv=None) -> int:
               f"{r['in_process_ms_per_step']:>10.2f} {r['overhead_pct_best']:>6.1f}% "
               f"{r['overhead_pct_median']:>6.1f}% {fast5:>7} {ex:>11}  "
               + " ".join(f"{o:+.1f}" for o in r["overhead_pct_rounds"]) + "; "
-              + " ".join(f"{o:+.1f}" for o in r["overhead_pct_fast_rounds"]))
+              + " ".join("-" if o is None else f"{o:+.1f}" for o in r["overhead_pct_fast_rounds"]))
         if r["cpu_per_step_last"]:
             print(f"{'':>30}cpu/step (last round): {r['cpu_per_step_last']}")
     return 0

@@ -113,6 +113,7 @@ def main(argv=None) -> int:
         ps = n * run.wall_steps / run.wall_s
         rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
                      "pair_loop": "pair-once" if scene.sph.pair_once else "gather",
+                     "pair_loop_asked": loop,
                      "fluid_particles": n_fluid,
                      "list_builds": run.nlist.builds if run.nlist is not None else None,
                      "force_evaluations_per_step": scene.sph.force_evaluations, "particles": n, "steps": run.wall_steps,
@@ -157,7 +158,8 @@ def best_of(rows) -> dict:
     two levels ~1.5x apart; the best round is the one that holds)."""
     best = {}
     for r in rows:
-        by_dp = best.setdefault((r["integrator"], r["neighbours"], r["pair_loop"]), {})
+        # by the variant asked for ("auto" and what it resolves to are two variants)
+        by_dp = best.setdefault((r["integrator"], r["neighbours"], r["pair_loop_asked"]), {})
         got = by_dp.get(r["dp"])
         if got is None or r["ns_per_particle_step"] < got[0]:
             by_dp[r["dp"]] = (r["ns_per_particle_step"], r["ns_per_fluid_particle_step"])

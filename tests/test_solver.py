@@ -193,19 +193,27 @@ def test_step_windows_record_the_stepping_and_restart_with_the_wall_clock():
     summary is read from); restart_wall_clock clears them with the wall time."""
     from sph_engine.solver import STEP_WINDOW, restart_wall_clock
     from services.assemble.inprocess import step_time_line
+    from services.assemble.inprocess import summary
     run = free_blob()
-    advance(run, 1.0, max_steps=3)
+    advance(run, 1.0, max_steps=STEP_WINDOW + 3)
+    assert len(run.step_windows) == 1
     restart_wall_clock(run)
     assert run.wall_s == 0.0 and run.wall_steps == 0 and run.step_windows == []
+    assert run.window_wall == 0.0 and run.window_steps == 0  # the partial window goes too
     advance(run, 1.0, max_steps=5 * STEP_WINDOW + 3)
     assert run.wall_steps == 5 * STEP_WINDOW + 3 and len(run.step_windows) == 5
     assert 0.0 < sum(run.step_windows) < run.wall_s  # the 3 steps after the last window
     (line,) = step_time_line(run)
+    assert line in summary(run)
     got = [float(x) for x in re.findall(r"([0-9.]+) (?:ms mean|median|ms in)", line)]
     ms = 1e3 * np.asarray(run.step_windows) / STEP_WINDOW
-    assert got[0] == pytest.approx(1e3 * run.wall_s / run.wall_steps, abs=1e-3)
+    # made-up windows tell mean, median and fifth apart: 1, 2, 3, 4, 10 ms per step
+    run.step_windows = [1e-3 * STEP_WINDOW * v for v in (4, 1, 10, 3, 2)]
+    (made,) = step_time_line(run)
+    assert made.startswith("step time   4.000 ms mean, 3.000 median, 1.800 ms in the fastest fifth")
+    assert got[0] == pytest.approx(ms.mean(), abs=1e-3)
     assert got[1] == pytest.approx(np.median(ms), abs=1e-3)
-    assert got[2] == pytest.approx(np.quantile(ms, 0.2), abs=1e-3) and got[2] <= got[1]
+    assert got[2] == pytest.approx(np.quantile(ms, 0.2), abs=1e-3)
     assert "of its 5 windows" in line
     restart_wall_clock(run, 2.0, 7)  # a resumed segment's earlier time is kept
     assert (run.wall_s, run.wall_steps, run.step_windows, run.window_wall) == (2.0, 7, [], 0.0)

@@ -40,13 +40,15 @@ def summary(run: Run) -> str:
 
 def step_time_line(run: Run) -> list:
     """The step's wall time: mean, median and the fastest fifth (20th percentile) of its
-    STEP_WINDOW-step windows. On a machine whose speed drifts within a run (this one: up to 2x
+    STEP_WINDOW-step windows (the steps since the wall clock's last restart; a partial window
+    at the end is left out). On a machine whose speed drifts within a run (this one: up to 2x
     over seconds), the fastest fifth compares two runs at the same machine speed better than
     their totals do. [] with fewer than five windows."""
     if len(run.step_windows) < 5:
         return []
+    # all three over the same steps: the windows (this segment's, after a resume)
     ms = 1e3 * np.asarray(run.step_windows) / STEP_WINDOW
-    return [f"step time   {1e3 * run.wall_s / max(run.wall_steps, 1):.3f} ms mean, "
+    return [f"step time   {ms.mean():.3f} ms mean, "
             f"{np.median(ms):.3f} median, {np.quantile(ms, 0.2):.3f} ms in the fastest fifth "
             f"of its {len(ms)} windows of {STEP_WINDOW} steps"]
 
