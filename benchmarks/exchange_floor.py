@@ -39,7 +39,8 @@ def _session(listen=(), connect=(), router=""):
 
 
 def _sessions(conf):
-    """(session for the step input, [sessions the step output goes out on]): one session, or
+    """(session for the step input, [sessions the step output goes out on], which are all of
+    the process's sessions): one session, or
     with conf["direct"] ("listen" or "connect", endpoint) the router's plus a direct link
     between the two stepping processes (the input on the link, the output on both)."""
     import zenoh
@@ -95,7 +96,7 @@ def _fluid(conf, steps, ready, go, out, handler):
     out.put({"side": "fluid", "cpu_s": _cpu() - c0, "wall_s": time.perf_counter() - w0,
              "round_trip_us": [1e6 * statistics.median(rt), 1e6 * sorted(rt)[int(0.9 * len(rt))]]})
     sub.undeclare()
-    for o in {id(x): x for x in [s, *outs]}.values():
+    for o in outs:  # every session of this process (the input's among them)
         o.close()
 
 
@@ -125,7 +126,7 @@ def _body(conf, steps, ready, go, out, handler):
     out.put({"side": "body", "cpu_s": _cpu() - c0})
     time.sleep(0.3)
     sub.undeclare()
-    for o in {id(x): x for x in [s, *outs]}.values():
+    for o in outs:  # every session of this process (the input's among them)
         o.close()
 
 
