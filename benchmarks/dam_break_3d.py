@@ -111,6 +111,8 @@ def main(argv=None) -> int:
         n = run.p.n
         n_fluid = int((run.p.kind == FLUID).sum())
         ps = n * run.wall_steps / run.wall_s
+        pairs = interacting_pairs(run)  # after the timing: at the last step's state
+        evaluations = run.wall_steps * scene.sph.force_evaluations
         rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
                      "pair_loop": "pair-once" if scene.sph.pair_once else "gather",
                      "pair_loop_asked": loop,
@@ -124,12 +126,17 @@ def main(argv=None) -> int:
                      # the larger the fluid's share and the more pairs a particle has
                      "ns_per_fluid_particle_step": round(1e9 * run.wall_s / (run.wall_steps * n_fluid), 1),
                      "peak_bytes_per_particle": round(peak / n),
+                     # the pair loop's unit of work: the cost per particle follows the pairs
+                     # per particle, which the scene's wall share and its resolution set
+                     "pairs": pairs, "pairs_per_particle": round(2.0 * pairs / n, 1),
+                     "ns_per_pair": round(1e9 * run.wall_s / (evaluations * pairs), 2),
                      "start_s": args.start, "sim_time_s": run.t})
     best = best_of(rows)
     info = {"benchmark": "dam-break-3d", "threads": numba.get_num_threads(), "cold_cache": args.cold,
             "numba": numba.__version__, "python": sys.version.split()[0], "runs": rows,
             "best": [{"integrator": k[0], "neighbours": k[1], "pair_loop": k[2], "dp": dp,
-                      "ns_per_particle_step": v[0], "ns_per_fluid_particle_step": v[1]}
+                      "ns_per_particle_step": v[0], "ns_per_fluid_particle_step": v[1],
+                      "ns_per_pair": v[2]}
                      for k, by_dp in best.items() for dp, v in by_dp.items()]}
     if args.json:
         print(json.dumps(info))
@@ -137,24 +144,47 @@ def main(argv=None) -> int:
     print(f"dam-break-3d, Wendland C2, h = 1.3 dp; {info['threads']} threads, "
           f"numba {info['numba']}, {'cold' if args.cold else 'warm'} JIT cache")
     print(f"{'dp':>6} {'integrator':>19} {'neighbours':>11} {'pair loop':>9} {'particles':>10} {'steps':>6} {'wall s':>8} {'1st step s':>10} "
-          f"{'p-steps/s':>11} {'ns/p-step':>9} {'ns/fluid':>8} {'B/particle':>10}")
+          f"{'p-steps/s':>11} {'ns/p-step':>9} {'ns/fluid':>8} {'pairs/p':>7} {'ns/pair':>7} {'B/particle':>10}")
     for r in rows:
         print(f"{r['dp']:>6g} {r['integrator']:>19} {r['neighbours']:>11} {r['pair_loop']:>9} {r['particles']:>10,} {r['steps']:>6} {r['wall_s']:>8.2f} "
               f"{r['first_step_s']:>10.2f} {r['particle_steps_per_s']:>11,} "
               f"{r['ns_per_particle_step']:>9} {r['ns_per_fluid_particle_step']:>8} "
+              f"{r['pairs_per_particle']:>7} {r['ns_per_pair']:>7} "
               f"{r['peak_bytes_per_particle']:>10}")
     if args.repeat > 1 or len(args.dp) > 1:
-        print(f"best of {args.repeat} round(s), ns per particle-step (per fluid particle-step):")
+        print(f"best of {args.repeat} round(s), ns per particle-step (per fluid particle-step; "
+              f"per pair and force evaluation):")
         for (integ, nb, loop), by_dp in best.items():
-            cells = ", ".join(f"dp {dp:g} {v[0]:.0f} ({v[1]:.0f})" for dp, v in by_dp.items())
+            cells = ", ".join(f"dp {dp:g} {v[0]:.0f} ({v[1]:.0f}; {v[2]:.1f})"
+                              for dp, v in by_dp.items())
             ns = [v[0] for v in by_dp.values()]
-            print(f"  {integ} / {nb} / {loop}: {cells}; largest / smallest {max(ns) / min(ns):.2f}")
+            per_pair = [v[2] for v in by_dp.values()]
+            print(f"  {integ} / {nb} / {loop}: {cells}; largest / smallest {max(ns) / min(ns):.2f} "
+                  f"per particle-step, {max(per_pair) / min(per_pair):.2f} per pair")
     return 0
+
+
+def interacting_pairs(run) -> int:
+    """Pairs of particles closer than the kernel support with at least one fluid particle: what
+    the pair loop evaluates (wall-wall pairs it skips before the distance), each pair once;
+    counted at the run's current state, re-sorted by cell (the counting walk of the Verlet
+    list's build, neighbours.walk_neighbours)."""
+    import numpy as np
+    from sph_engine.kinds import FLUID, WALL
+    from sph_engine.neighbours import walk_neighbours
+    from sph_engine.solver import sort_by_cell
+    sort_by_cell(run)
+    w, o = run.work, run.opts
+    count = np.zeros(run.p.n, np.int64)
+    walk_neighbours(run.p.pos, run.p.kind, w.cell, w.cell_start, run.grid.ncell, o.reach,
+                    o.support ** 2, FLUID, WALL, False, False, count, np.zeros(1, np.int64),
+                    np.zeros(0, np.int32))
+    return int(count.sum()) // 2  # each pair was counted from both sides
 
 
 def best_of(rows) -> dict:
     """{(integrator, neighbours, pair loop): {dp: (best ns/particle-step, its ns/fluid
-    particle-step)}}: the fastest round of each size (this machine's speed switches between
+    particle-step, its ns/pair)}}: the fastest round of each size (this machine's speed switches between
     two levels ~1.5x apart; the best round is the one that holds)."""
     best = {}
     for r in rows:
@@ -162,7 +192,8 @@ def best_of(rows) -> dict:
         by_dp = best.setdefault((r["integrator"], r["neighbours"], r["pair_loop_asked"]), {})
         got = by_dp.get(r["dp"])
         if got is None or r["ns_per_particle_step"] < got[0]:
-            by_dp[r["dp"]] = (r["ns_per_particle_step"], r["ns_per_fluid_particle_step"])
+            by_dp[r["dp"]] = (r["ns_per_particle_step"], r["ns_per_fluid_particle_step"],
+                              r["ns_per_pair"])
     return best
 
 

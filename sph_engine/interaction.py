@@ -259,6 +259,7 @@ def make_interaction(scheme: Scheme):
                         a2 += fr * n2
                         continue
                     w, f = kernel_wf(KERNEL, rr2, inv_h, alpha_k)
+                    inv_r2e = 1.0 / (rr2 + eta2)  # shared by the diffusion and viscosity
                     vdotx = u0 * r0 + u1 * r1 + u2 * r2_
                     # the kernel gradient is f q; q = x_ij, or L_i x_ij with a correction
                     if KGC:
@@ -294,10 +295,10 @@ def make_interaction(scheme: Scheme):
                         drho_ji = rho_j - rho_i
                         if DIFF == 2:
                             drho_ji -= hydrostatic_drho(rc2_i, gx * r0 + gy * r1 + gz * r2_)
-                        dr += density_diffusion(delta_h_c0, drho_ji, m_j, rho_j, fg, rr2, eta2)
+                        dr += density_diffusion(delta_h_c0, drho_ji, m_j / rho_j, fg, rr2, inv_r2e)
                     cp = pressure_coefficient(m_j, pr_i, p_rho2[j])
                     if not LAMINAR:
-                        pi_ij, mu = artificial_viscosity(visc, c0, h, vdotx, rr2, eta2,
+                        pi_ij, mu = artificial_viscosity(visc, c0, h, vdotx, inv_r2e,
                                                          0.5 * (rho_i + rho_j))
                         cp -= m_j * pi_ij
                         if mu < 0.0:
@@ -306,7 +307,7 @@ def make_interaction(scheme: Scheme):
                     a1 += cp * f * q1
                     a2 += cp * f * q2
                     if LAMINAR:
-                        k = laminar_viscosity(visc, m_j, rho_i, rho_j, fg, rr2, eta2)
+                        k = laminar_viscosity(visc, m_j, rho_i, rho_j, fg, rr2, inv_r2e)
                         a0 += k * u0
                         a1 += k * u1
                         a2 += k * u2

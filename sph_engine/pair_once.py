@@ -58,22 +58,25 @@ def make_pair_once(scheme: Scheme):
     BAND_COLOURS = 3             # bands b, b + 3, ... of R cells write disjoint bands
 
     @njit(parallel=True, cache=True)
-    def prepare(rho, kind, prm, acc, drho, mu_max, rc2):
-        """Zero the sums (they are added to from both sides) and rho / c^2 of every fluid
-        particle for the hydrostatic part of Fourtakas' diffusion."""
+    def prepare(rho, mass, kind, prm, acc, drho, mu_max, rc2, vol):
+        """Zero the sums (they are added to from both sides); each particle's volume m / rho
+        for the diffusion (a division per particle, not one per pair and side) and rho / c^2 of
+        every fluid particle for the hydrostatic part of Fourtakas' diffusion."""
         c0, rho0, gamma = prm[P_C0], prm[P_RHO0], prm[P_GAMMA]
         for i in prange(rho.size):
             for d in range(DIM):
                 acc[d, i] = 0.0
             drho[i] = 0.0
             mu_max[i] = 0.0
+            if DIFF != 0:
+                vol[i] = mass[i] / rho[i]
             if DIFF == 2:
                 r = rho[i]
                 rc2[i] = r / (c0 * c0 * (r / rho0) ** (gamma - 1.0))
 
     @njit(parallel=True, cache=True)
     def blocks(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, cell_fluid, ncell, prm,
-               acc, drho, mu_max, rc2, layer_colour, band_colour, threads):
+               acc, drho, mu_max, rc2, vol, layer_colour, band_colour, threads):
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
         support2, eta2, c0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0]
         visc, delta_h_c0 = prm[P_VISC], prm[P_DELTA_H_C0]
@@ -106,6 +109,7 @@ def make_pair_once(scheme: Scheme):
                     vi2 = vel[2, i] if DIM == 3 else 0.0
                     rho_i, pr_i, m_i = rho[i], p_rho2[i], mass[i]
                     rc2_i = rc2[i] if DIFF == 2 else 0.0
+                    vol_i = vol[i] if DIFF != 0 else 0.0
                     a0 = a1 = a2 = 0.0
                     dr = 0.0
                     mu_i = 0.0
@@ -127,6 +131,7 @@ def make_pair_once(scheme: Scheme):
                             u2 = vi2 - vel[2, j] if DIM == 3 else 0.0
                             m_j, rho_j = mass[j], rho[j]
                             w, f = kernel_wf(KERNEL, rr2, inv_h, alpha_k)
+                            inv_r2e = 1.0 / (rr2 + eta2)  # shared by the diffusion and viscosity
                             vdotx = u0 * r0 + u1 * r1 + u2 * r2_  # u_ij.x_ij = u_ji.x_ji
                             fv = f * vdotx
                             if EQ19:  # eq. 19
@@ -142,9 +147,8 @@ def make_pair_once(scheme: Scheme):
                                 if DIFF == 2:
                                     d_ji -= hydrostatic_drho(rc2_i, gdx)
                                     d_ij -= hydrostatic_drho(rc2[j], -gdx)
-                                dr += density_diffusion(delta_h_c0, d_ji, m_j, rho_j, f, rr2, eta2)
-                                dr_j += density_diffusion(delta_h_c0, d_ij, m_i, rho_i, f, rr2,
-                                                          eta2)
+                                dr += density_diffusion(delta_h_c0, d_ji, vol[j], f, rr2, inv_r2e)
+                                dr_j += density_diffusion(delta_h_c0, d_ij, vol_i, f, rr2, inv_r2e)
                             drho[j] += dr_j
                             if not (moves_i or moves_j):
                                 continue
@@ -153,7 +157,7 @@ def make_pair_once(scheme: Scheme):
                             cp = pressure_coefficient(1.0, pr_i, p_rho2[j])
                             mu = 0.0
                             if not LAMINAR:
-                                pi_ij, mu = artificial_viscosity(visc, c0, h, vdotx, rr2, eta2,
+                                pi_ij, mu = artificial_viscosity(visc, c0, h, vdotx, inv_r2e,
                                                                  0.5 * (rho_i + rho_j))
                                 cp -= pi_ij
                             if moves_i:
@@ -162,7 +166,7 @@ def make_pair_once(scheme: Scheme):
                                 a1 += k * r1
                                 a2 += k * r2_
                                 if LAMINAR:  # eq. 31
-                                    k = laminar_viscosity(visc, m_j, rho_i, rho_j, f, rr2, eta2)
+                                    k = laminar_viscosity(visc, m_j, rho_i, rho_j, f, rr2, inv_r2e)
                                     a0 += k * u0
                                     a1 += k * u1
                                     a2 += k * u2
@@ -175,7 +179,7 @@ def make_pair_once(scheme: Scheme):
                                 if DIM == 3:
                                     acc[2, j] -= k * r2_
                                 if LAMINAR:
-                                    k = laminar_viscosity(visc, m_i, rho_j, rho_i, f, rr2, eta2)
+                                    k = laminar_viscosity(visc, m_i, rho_j, rho_i, f, rr2, inv_r2e)
                                     acc[0, j] -= k * u0
                                     acc[1, j] -= k * u1
                                     if DIM == 3:
@@ -195,12 +199,13 @@ def make_pair_once(scheme: Scheme):
         """The gather loop's signature and outputs (interaction.PairFields, CellList,
         PairRates), its sums in another order."""
         rc2 = np.empty(rho.size if DIFF == 2 else 0)
-        prepare(rho, kind, prm, acc, drho, mu_max, rc2)
+        vol = np.empty(rho.size if DIFF != 0 else 0)
+        prepare(rho, mass, kind, prm, acc, drho, mu_max, rc2, vol)
         threads = numba.get_num_threads()
         for lc in range(LAYER_COLOURS):
             for bc in range(BAND_COLOURS):
                 blocks(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, cell_fluid, ncell,
-                       prm, acc, drho, mu_max, rc2, lc, bc, threads)
+                       prm, acc, drho, mu_max, rc2, vol, lc, bc, threads)
 
     def interact(fields, cells, prm, out) -> None:
         """Pair sums of every particle: fields, cells, prm (the P_* floats) -> out, in place."""

@@ -2,7 +2,8 @@
 
 Conventions: x_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = F x_ij (F <= 0, see kernels.py),
 so x_ij . grad_i W_ij = F r2 and v_ij . grad_i W_ij = F (v_ij . x_ij). eta2 = 0.01 h^2 keeps
-1/r2 finite. Equation numbers are those of Woodgate et al., ERF 2013 ("paper").
+1/r2 finite; the terms take inv_r2e = 1 / (r2 + eta2), computed once per pair. Equation numbers
+are those of Woodgate et al., ERF 2013 ("paper").
 """
 import math
 
@@ -34,14 +35,18 @@ def hydrostatic_drho(rho_over_c2_i, g_dot_xij):
 
 
 @njit(cache=True)
-def density_diffusion(delta_h_c0, drho_ji, m_j, rho_j, F, r2, eta2):
+def density_diffusion(delta_h_c0, drho_ji, vol_j, F, r2, inv_r2e):
     """delta-SPH density diffusion, Molteni & Colagrossi 2009:
-    delta h c0 sum_j psi_ij . grad_i W_ij m_j/rho_j with psi_ij = 2 (rho_j - rho_i) x_ji / (r2 + eta2).
+    delta h c0 sum_j psi_ij . grad_i W_ij V_j with psi_ij = 2 (rho_j - rho_i) x_ji / (r2 + eta2),
+    V_j = m_j / rho_j.
 
     `drho_ji` is rho_j - rho_i (Molteni-Colagrossi) or rho_j - rho_i - (rho^H_j - rho^H_i)
     (Fourtakas et al. 2019), which removes the hydrostatic part so a still tank stays still.
+    inv_r2e = 1 / (r2 + eta2) and V_j come in computed once (a pair's terms share the one, a
+    particle's pairs the other): a division costs several multiplications. The factor before
+    drho_ji is the same for both sides of a pair, so the pair-once loop computes it once.
     """
-    return -2.0 * delta_h_c0 * drho_ji * F * r2 / (r2 + eta2) * m_j / rho_j
+    return -2.0 * delta_h_c0 * F * r2 * inv_r2e * drho_ji * vol_j
 
 
 @njit(cache=True)
@@ -54,27 +59,28 @@ def pressure_coefficient(m_j, p_rho2_i, p_rho2_j):
 
 
 @njit(cache=True)
-def artificial_viscosity(alpha, c0, h, vdotx, r2, eta2, rho_bar):
+def artificial_viscosity(alpha, c0, h, vdotx, inv_r2e, rho_bar):
     """Monaghan 1992 artificial viscosity Pi_ij, paper eq. 30, and mu_ij for the time step.
 
     Pi_ij = -alpha c mu_ij / rho_bar for approaching pairs (v_ij . x_ij < 0), zero otherwise,
-    with mu_ij = h v_ij . x_ij / (r2 + eta2). c is the reference sound speed c0, as in
-    DualSPHysics 5. Momentum gets -m_j Pi_ij grad_i W_ij.
+    with mu_ij = h v_ij . x_ij / (r2 + eta2) (inv_r2e = 1 / (r2 + eta2)). c is the reference
+    sound speed c0, as in DualSPHysics 5. Momentum gets -m_j Pi_ij grad_i W_ij.
     """
-    mu = h * vdotx / (r2 + eta2)
+    mu = h * vdotx * inv_r2e
     if vdotx < 0.0:
         return -alpha * c0 * mu / rho_bar, mu
     return 0.0, mu
 
 
 @njit(cache=True)
-def laminar_viscosity(nu0, m_j, rho_i, rho_j, F, r2, eta2):
+def laminar_viscosity(nu0, m_j, rho_i, rho_j, F, r2, inv_r2e):
     """Laminar viscosity, paper eqs. 31-32 (Lo & Shao 2002):
-    dv_i/dt += m_j 4 nu0 (x_ij . grad_i W_ij) / ((rho_i + rho_j)(r2 + eta2)) v_ij.
+    dv_i/dt += m_j 4 nu0 (x_ij . grad_i W_ij) / ((rho_i + rho_j)(r2 + eta2)) v_ij,
+    inv_r2e = 1 / (r2 + eta2).
 
     Returned as the scalar k with dv_i/dt += k v_ij (k <= 0: it damps relative motion).
     """
-    return 4.0 * nu0 * m_j * F * r2 / ((rho_i + rho_j) * (r2 + eta2))
+    return 4.0 * nu0 * m_j * F * r2 * inv_r2e / (rho_i + rho_j)
 
 
 @njit(cache=True)

@@ -30,7 +30,7 @@ def test_molteni_colagrossi_2009_density_diffusion_flows_from_dense_to_light():
     delta_h_c0, m_j, rho_i, rho_j = 0.1 * H * 30.0, 2.5, 1000.0, 1003.0
     psi = 2 * (rho_j - rho_i) * (-X_IJ) / (R2 + ETA2)
     hand = delta_h_c0 * psi @ GRAD * m_j / rho_j
-    got = terms.density_diffusion(delta_h_c0, rho_j - rho_i, m_j, rho_j, F, R2, ETA2)
+    got = terms.density_diffusion(delta_h_c0, rho_j - rho_i, m_j / rho_j, F, R2, 1 / (R2 + ETA2))
     assert got == pytest.approx(hand)
     assert got > 0  # the lighter particle i gains density
 
@@ -54,16 +54,16 @@ def test_woodgate_2013_eq_29_pressure_and_monaghan_1992_artificial_viscosity():
     alpha, c0, rho_bar = 0.1, 30.0, 1005.0
     vdotx = V_IJ @ X_IJ
     assert vdotx < 0  # approaching
-    pi_ij, mu = terms.artificial_viscosity(alpha, c0, H, vdotx, R2, ETA2, rho_bar)
+    pi_ij, mu = terms.artificial_viscosity(alpha, c0, H, vdotx, 1 / (R2 + ETA2), rho_bar)
     mu_hand = H * vdotx / (R2 + ETA2)
     assert mu == pytest.approx(mu_hand)
     assert pi_ij == pytest.approx(-alpha * c0 * mu_hand / rho_bar) and pi_ij > 0
-    assert terms.artificial_viscosity(alpha, c0, H, -vdotx, R2, ETA2, rho_bar)[0] == 0.0
+    assert terms.artificial_viscosity(alpha, c0, H, -vdotx, 1 / (R2 + ETA2), rho_bar)[0] == 0.0
 
 
 def test_lo_shao_2002_laminar_viscosity_and_monaghan_1989_xsph():
     nu, m_j, rho_i, rho_j = 1e-6, 2.5, 1000.0, 1010.0
-    k = terms.laminar_viscosity(nu, m_j, rho_i, rho_j, F, R2, ETA2)
+    k = terms.laminar_viscosity(nu, m_j, rho_i, rho_j, F, R2, 1 / (R2 + ETA2))
     hand = m_j * 4 * nu * (X_IJ @ GRAD) / ((rho_i + rho_j) * (R2 + ETA2))
     assert k == pytest.approx(hand) and k < 0
     eps, w = 0.5, 77.0
