@@ -2,8 +2,11 @@
 
 Runs a fixed number of steps after a warm-up step (JIT compile or cache load, reported
 separately) at three resolutions, and prints particles, steps, wall seconds, particle-steps per
-second, ns per particle-step and per fluid particle-step, and peak array memory per particle
-(tracemalloc: numpy buffers of the run, from the build on; the modules are imported before it).
+second, ns per particle-step and per fluid particle-step, the interacting pairs per particle
+(each pair counted for both of its particles) and ns per pair and force evaluation (the pair
+loop's unit of work: a particle's cost follows its pairs, which the tank's wall share and the
+resolution set), and peak array memory per particle (tracemalloc: numpy buffers of the run,
+from the build on; the modules are imported before it).
 
     python benchmarks/dam_break_3d.py                 # dp = 0.02 (~146k), 0.03, 0.04
     python benchmarks/dam_break_3d.py --steps 50 --dp 0.02
