@@ -117,7 +117,7 @@ class Run:
     kernel_correction: Callable = None # the L_i pass before each evaluation (corrections.py), or None
     history: tuple = ()       # Verlet: (v, rho) of step n-1; leap-frog: (v, rho) at n-1/2;
                               # (dim, 0), (0,) for semi-implicit Euler; () for symplectic
-    history_tmp: tuple = ()   # their sort scratch
+                              # (sorted through the work arrays vel_h, rho_h: keeps_history)
     nlist: NeighbourList = None  # the Verlet list (neighbours.py), None with the cell list
 
 
@@ -201,7 +201,6 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         keep = opts.integrator in ("verlet", "leapfrog")
         run.history = ((p.vel.copy(), p.rho.copy()) if keep else
                        (np.zeros((dim, 0)), np.zeros(0)))
-        run.history_tmp = tuple(np.empty_like(a) for a in run.history) if keep else ()
     place_bodies(run)
     check(run)
     return run
@@ -263,13 +262,22 @@ def sort_by_cell(run: Run) -> None:
         gather_rows(w.tau, w.perm, w.tau_tmp)
         run.work = run.work._replace(tau=w.tau_tmp, tau_tmp=w.tau)
     mark_fluid_cells(w.cell, run.p.kind, FLUID, w.cell_fluid)
-    if run.history_tmp:
-        (vh, rh), (vt, rt) = run.history, run.history_tmp
-        gather_rows(vh, w.perm, vt)
-        gather(rh, w.perm, rt)
-        run.history, run.history_tmp = run.history_tmp, run.history
+    if keeps_history(run):
+        # into the half-step buffers, free here: the one-evaluation schemes never use them
+        # within a step (the density filter after the sort takes rho_h as scratch), so the
+        # history needs no sort buffers of its own (32 B per particle in 3D)
+        (vh, rh), w = run.history, run.work
+        gather_rows(vh, w.perm, w.vel_h)
+        gather(rh, w.perm, w.rho_h)
+        run.history = (w.vel_h, w.rho_h)
+        run.work = w._replace(vel_h=vh, rho_h=rh)
     if run.nlist is not None:
         build_list(run)
+
+
+def keeps_history(run: Run) -> bool:
+    """Does the integrator carry per-particle state from the step before (Verlet, leap-frog)?"""
+    return bool(run.history) and run.history[1].size > 0
 
 
 def place_bodies(run: Run) -> None:
@@ -352,7 +360,7 @@ def begin_step(run: Run) -> None:
         observe_surface(run)
     o = run.opts
     if run.density_filter is not None and run.step > 0 and run.step % o.filter_every == 0:
-        before = run.p.rho.copy() if run.history_tmp else None  # Verlet, leap-frog
+        before = run.p.rho.copy() if keeps_history(run) else None  # Verlet, leap-frog
         filter_density(run)
         if before is not None:
             # the stored density (n-1 or n-1/2) moves with the filtered one: the scheme's rate
