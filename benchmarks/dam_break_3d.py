@@ -114,13 +114,14 @@ def main(argv=None) -> int:
         n = run.p.n
         n_fluid = int((run.p.kind == FLUID).sum())
         ps = n * run.wall_steps / run.wall_s
+        builds = run.nlist.builds if run.nlist is not None else None  # before the count's
         pairs = interacting_pairs(run)  # after the timing: at the last step's state
         evaluations = run.wall_steps * scene.sph.force_evaluations
         rows.append({"dp": dp, "integrator": integ, "neighbours": nb,
                      "pair_loop": "pair-once" if scene.sph.pair_once else "gather",
                      "pair_loop_asked": loop,
                      "fluid_particles": n_fluid,
-                     "list_builds": run.nlist.builds if run.nlist is not None else None,
+                     "list_builds": builds,
                      "force_evaluations_per_step": scene.sph.force_evaluations, "particles": n, "steps": run.wall_steps,
                      "wall_s": round(run.wall_s, 3), "first_step_s": round(first, 3),
                      "particle_steps_per_s": round(ps), "s_per_step": round(run.wall_s / run.wall_steps, 4),

@@ -259,7 +259,6 @@ def make_interaction(scheme: Scheme):
                         a2 += fr * n2
                         continue
                     w, f = kernel_wf(KERNEL, rr2, inv_h, alpha_k)
-                    inv_r2e = 1.0 / (rr2 + eta2)  # shared by the diffusion and viscosity
                     vdotx = u0 * r0 + u1 * r1 + u2 * r2_
                     # the kernel gradient is f q; q = x_ij, or L_i x_ij with a correction
                     if KGC:
@@ -278,6 +277,7 @@ def make_interaction(scheme: Scheme):
                         dr += continuity_mass(m_j, f * vdotg)
                     if not (fluid_i or body_i):
                         continue  # walls only evolve their density
+                    inv_r2e = 1.0 / (rr2 + eta2)  # shared by the diffusion and viscosity
                     if SHIFT and fluid_i:  # every neighbour kind fills the support
                         vf = m_j / rho_j * f  # V_j grad_i W_ij = vf x_ij
                         sc0 += vf * r0
