@@ -74,7 +74,12 @@ def make_pair_once(scheme: Scheme):
                 r = rho[i]
                 rc2[i] = r / (c0 * c0 * (r / rho0) ** (gamma - 1.0))
 
-    @njit(parallel=True, cache=True)
+    # fused multiply-adds and x / y as x * (1 / y) where LLVM sees fit (`contract`, `arcp`; no
+    # reassociation: the order of every sum stays as written, so the result is still the same
+    # bits on any number of threads): 3-6 % off this loop (dam-break-3d, dp 0.04 and 0.02), the
+    # sums within 1e-14 of the exactly rounded ones. The gather loop stays without: its cell-list
+    # and all-pairs forms, compiled apart, must agree bit for bit.
+    @njit(parallel=True, cache=True, fastmath={"contract", "arcp"})
     def blocks(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, cell_fluid, ncell, prm,
                acc, drho, mu_max, rc2, vol, layer_colour, band_colour, threads):
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
