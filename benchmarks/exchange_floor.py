@@ -39,10 +39,10 @@ def _session(listen=(), connect=(), router=""):
 
 
 def _sessions(conf):
-    """(session for the step input, [sessions the step output goes out on], which are all of
-    the process's sessions): one session, or
-    with conf["direct"] ("listen" or "connect", endpoint) the router's plus a direct link
-    between the two stepping processes (the input on the link, the output on both)."""
+    """(session the step input comes in on, [every session of the process, each of which the
+    step output goes out on]): the one session, or with conf["direct"] = ("listen" or "connect",
+    endpoint) the router's and a direct link between the two stepping processes (the input on
+    the link, the output on both)."""
     import zenoh
     from services.cosim import transport
     conf = dict(conf)

@@ -44,7 +44,8 @@ def density_diffusion(delta_h_c0, drho_ji, vol_j, F, r2, inv_r2e):
     (Fourtakas et al. 2019), which removes the hydrostatic part so a still tank stays still.
     inv_r2e = 1 / (r2 + eta2) and V_j come in computed once (a pair's terms share the one, a
     particle's pairs the other): a division costs several multiplications. The factor before
-    drho_ji is the same for both sides of a pair, so the pair-once loop computes it once.
+    drho_ji is written first and is the same for both sides of a pair, so once the pair-once
+    loop's two calls are inlined the compiler computes it once.
     """
     return -2.0 * delta_h_c0 * F * r2 * inv_r2e * drho_ji * vol_j
 
