@@ -41,7 +41,9 @@ def topic(log, name):
     return next(v for k, v in log.items() if k.endswith(name))
 
 
-def test_end_to_end_every_step_once_in_order(tmp_path):
+@pytest.mark.parametrize("low", ["1", "0"])  # the launcher's router low-latency, or ordinary
+def test_end_to_end_every_step_once_in_order(tmp_path, monkeypatch, low):
+    monkeypatch.setenv("DITCH_ZENOH_LOWLATENCY", low)
     res = launch("floating-cube-2d", {"sph.dp": 1.0, "time.end": 0.3}, out_dir=str(tmp_path), quiet=True)
     assert res.ok, res.message
     assert res.components == ["recorder", "sph", "body"]

@@ -35,6 +35,14 @@ TOPICS = {
 }
 
 
+# The step messages: fixed-size, on every step's critical path. On the launcher's own router
+# they travel on the services' low-latency sessions (services/cosim/transport.py); every other
+# topic on their ordinary one. The accelerometers' size follows the scene: they go low-latency
+# only when the largest message they can make fits (Participant.publisher's max_bytes).
+LOWLATENCY_TOPICS = frozenset({("body", "state"), ("sph", "loads"), ("rotor", "loads"),
+                               ("rotor", "state"), ("sph", "surface"), ("body", "accelerometers")})
+
+
 def key(run_id: str, component: str, topic: str) -> str:
     return f"{PREFIX}/{run_id}/{component}/{topic}"
 

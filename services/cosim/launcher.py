@@ -298,6 +298,8 @@ class Stack:
 
     def spawn(self, comp: str) -> None:
         cfg = dict(self.base, **self.recorder_extra) if comp == "recorder" else dict(self.base)
+        if comp == "recorder":  # it hears every key, particle frames too: an ordinary link
+            cfg["lowlatency"] = False
         if comp in self.creds:
             mine = dict(self.creds[comp])
             if "tls" in mine:
@@ -361,7 +363,8 @@ class Stack:
         return None
 
     def stop_all(self, command: str, reason: str) -> None:
-        self.control.put(schemas.encode(schemas.RunControl(command=command, reason=reason,
+        # the reason cut short: the services hear it on their low-latency link
+        self.control.put(schemas.encode(schemas.RunControl(command=command, reason=reason[:4000],
                                                            run_id=self.base["run_id"])))
         deadline = time.monotonic() + (STOP_GRACE_S if command == "stop" else 2.0)
         for comp in [c for c in self.comps if c != "recorder"] + ["recorder"]:
@@ -554,6 +557,14 @@ def run_metadata(scene: Scene, run_id: str) -> dict:
             **{f"version.{k}": v for k, v in versions().items()}}
 
 
+def lowlatency() -> bool:
+    """Whether the launcher's own router and the stepping services use Zenoh's low-latency
+    transport (services/cosim/transport.py): yes, unless DITCH_ZENOH_LOWLATENCY=0 (to measure
+    against the ordinary transport: benchmarks/cosim_overhead.py --config). A router of the
+    user's (--router) keeps its own transport."""
+    return os.environ.get("DITCH_ZENOH_LOWLATENCY", "1").strip() not in ("0", "false", "no")
+
+
 def router_config(router: str, run_id: str = "", creds: dict = None, certs: dict = None,
                   joined: dict = None):
     """(zenoh config of the launcher, endpoint the services connect to, cleanup after opening):
@@ -566,7 +577,7 @@ def router_config(router: str, run_id: str = "", creds: dict = None, certs: dict
             lambda: None
     port = transport.free_port()
     where = transport.endpoint(port, tls=bool(certs))
-    conf = transport.config(listen=[where], mode="router")
+    conf = transport.config(listen=[where], mode="router", lowlatency=lowlatency())
     forget = auth.secure_router(conf, run_id, creds, certs) if creds else (lambda: None)
     return conf, where, forget
 
@@ -639,6 +650,7 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     mon = Monitor(session, run_id)
     control = keys.step_publisher(session, keys.key(run_id, "launcher", "control"))
     base = {"run_id": run_id, "connect": "" if router else connect, "router": router,
+            "lowlatency": not router and lowlatency(),
             "scene": scene_name, "overrides": overrides, "deadline_s": deadline_s,
             "first_step_timeout_s": first_step_timeout_s, "epoch_ns": epoch_ns,
             "parent_pid": os.getpid(), "run_dir": str(run_dir.resolve()),

@@ -18,6 +18,7 @@ from . import keys, transport
 
 WAKE = b"wake"       # the attachment of the watchdog's own message to a waiting inbox
 WATCH_EVERY_S = 0.2  # how often the watchdog looks at the waiting inboxes
+MATCH_WAIT_S = 5.0   # how long a first put on the ordinary session waits for a subscriber
 
 
 CPU_MARK = "cpu/step:"  # the line a service's log ends with: its CPU per step while stepping
@@ -119,10 +120,14 @@ class Participant:
         self.component = config["component"]
         # a client of the launcher's router (or of the user's router): the router forwards every
         # key, and a service's subscriptions reach it before its liveliness token does
-        self.session = zenoh.open(transport.config(
-            connect=[config["connect"]] if config.get("connect") else [],
-            router=config.get("router", ""), mode="client", auth=config.get("auth"),
-            tls=config.get("tls")))
+        where = dict(connect=[config["connect"]] if config.get("connect") else [],
+                     router=config.get("router", ""), mode="client", auth=config.get("auth"),
+                     tls=config.get("tls"))
+        low = bool(config.get("lowlatency"))
+        self.session = zenoh.open(transport.config(**where, lowlatency=low))
+        # with a low-latency session, an ordinary one beside it for all but the step messages
+        # (a low-latency link carries no message over transport.LOWLATENCY_MAX_BYTES)
+        self.bulk = zenoh.open(transport.config(**where)) if low else self.session
         self.started = threading.Event()
         self.stopped = threading.Event()
         self.stop_reason = ""
@@ -195,17 +200,60 @@ class Participant:
         return Inbox(self.session, keys.key(self.run_id, component, topic),
                      keys.TOPICS[(component, topic)], self)
 
-    def publisher(self, topic: str):
-        return keys.step_publisher(self.session, keys.key(self.run_id, self.component, topic))
+    def publisher(self, topic: str, max_bytes: int = None):
+        """A step publisher (lossless, real-time, express) of this component's `topic`: on the
+        low-latency session for the step messages (keys.LOWLATENCY_TOPICS) whose largest
+        message, `max_bytes` when its size varies, fits it; else on the ordinary session."""
+        k = keys.key(self.run_id, self.component, topic)
+        if self.bulk is self.session:
+            return keys.step_publisher(self.session, k)
+        if ((self.component, topic) in keys.LOWLATENCY_TOPICS
+                and (max_bytes is None or max_bytes <= transport.LOWLATENCY_MAX_BYTES)):
+            return keys.step_publisher(self.session, k)
+        return Matched(keys.step_publisher(self.bulk, k))
+
+    def bulk_publisher(self, topic: str):
+        """Particle frames and the like (keys.bulk_publisher), on the ordinary session."""
+        pub = keys.bulk_publisher(self.bulk, keys.key(self.run_id, self.component, topic))
+        return pub if self.bulk is self.session else Matched(pub)
+
+    def once_publisher(self, topic: str):
+        """A message sent once (keys.once_publisher), on the ordinary session."""
+        pub = keys.once_publisher(self.bulk, keys.key(self.run_id, self.component, topic))
+        return pub if self.bulk is self.session else Matched(pub)
 
     def close(self):
         self._closing.set()
         try:
             if self._token is not None:
                 self._token.undeclare()
+            if self.bulk is not self.session:
+                self.bulk.close()
             self.session.close()
         except Exception:
             pass
+
+
+class Matched:
+    """A publisher on the ordinary session beside a low-latency one; its first put waits (up to
+    MATCH_WAIT_S) until the session knows of a subscriber. A Zenoh client sends only what some
+    subscriber wants, and learns of the subscribers from the router on each of its links: the
+    start comes on the low-latency link, so a frame put just after it could leave before the
+    recorder's subscription has reached this session, and be dropped unsent."""
+
+    def __init__(self, pub):
+        self.pub, self.matched = pub, False
+
+    def put(self, *args, **kwargs):
+        if not self.matched:
+            until = time.monotonic() + MATCH_WAIT_S
+            while not self.pub.matching_status.matching and time.monotonic() < until:
+                time.sleep(0.001)
+            self.matched = True
+        self.pub.put(*args, **kwargs)
+
+    def undeclare(self):
+        self.pub.undeclare()
 
 
 def serve(config: dict, work, on_error=None) -> int:

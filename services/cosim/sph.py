@@ -165,7 +165,7 @@ def _report_error(part, e) -> None:
 def _work(part) -> None:
     scene = part.scene()
     progress_pub = part.publisher("progress")
-    frames = FrameQueue(keys.bulk_publisher(part.session, keys.key(part.run_id, "sph", "particles")))
+    frames = FrameQueue(part.bulk_publisher("particles"))
     inbox = part.inbox("body", "state") if scene.bodies else None
     loads_pub = part.publisher("loads") if scene.bodies else None
     surface_pub = part.publisher("surface") if scene.rotor else None

@@ -1,0 +1,134 @@
+"""The low-latency links of the launcher's router (services/cosim/transport.py): step messages on
+a service's low-latency session, everything else (particle frames, oversized accelerometer
+sets) on its ordinary one, so a long message never reaches a link that cannot carry it."""
+import json
+import time
+
+import pytest
+import zenoh
+
+import schemas
+from services.cosim import keys, participant, transport
+from services.cosim.body import _largest_accelerometers
+from services.cosim.launcher import lowlatency
+from services.cosim.participant import Matched, Participant
+
+BIG = 400_000  # a particle frame of ~20k particles: far over a low-latency link's batch
+
+
+def test_the_config_asks_for_it_and_for_qos_off():
+    on = transport.config(mode="router", lowlatency=True)
+    off = transport.config(mode="router")
+    assert json.loads(on.get_json("transport/unicast/lowlatency")) is True
+    assert json.loads(on.get_json("transport/unicast/qos/enabled")) is False
+    assert json.loads(off.get_json("transport/unicast/lowlatency")) is False
+
+
+def test_the_launcher_uses_it_unless_told_not_to(monkeypatch):
+    monkeypatch.delenv("DITCH_ZENOH_LOWLATENCY", raising=False)
+    assert lowlatency()
+    for off in ("0", "false", "no"):
+        monkeypatch.setenv("DITCH_ZENOH_LOWLATENCY", off)
+        assert not lowlatency()
+
+
+@pytest.fixture
+def stack():
+    """A low-latency router, two low-latency participants ('body' and 'sph' of run 'r') and an
+    ordinary client subscribed to the whole run (the recorder's place)."""
+    where = transport.endpoint(transport.free_port())
+    router = zenoh.open(transport.config(listen=[where], mode="router", lowlatency=True))
+    body = Participant({"run_id": "r", "component": "body", "connect": where, "lowlatency": True})
+    sph = Participant({"run_id": "r", "component": "sph", "connect": where, "lowlatency": True})
+    rec = zenoh.open(transport.config(router=where))
+    heard = rec.declare_subscriber(keys.run_keys("r"), zenoh.handlers.FifoChannel(1000))
+    time.sleep(0.3)
+    yield body, sph, heard
+    for p in (body, sph):
+        p.close()
+    rec.close()
+    router.close()
+
+
+def _recorded(heard, key, timeout=5.0):
+    until = time.monotonic() + timeout
+    while time.monotonic() < until:
+        s = heard.try_recv()
+        if s is None:
+            time.sleep(0.005)
+        elif str(s.key_expr) == key:
+            return bytes(s.payload.to_bytes())
+    return None
+
+
+def _state(k):
+    return schemas.encode(schemas.BodyState(step=k, sim_time=1e-3 * k))
+
+
+def test_step_messages_and_long_messages_each_take_a_link_that_carries_them(stack):
+    body, sph, heard = stack
+    assert body.bulk is not body.session  # two sessions: low-latency and ordinary
+    box = sph.inbox("body", "state")
+    state = body.publisher("state")
+    frames = body.bulk_publisher("frame")
+    big_acc = body.publisher("accelerometers", max_bytes=10 * BIG)  # too long for low latency
+    time.sleep(0.3)
+    state.put(_state(0))
+    assert box.take(0, 5.0).step == 0
+    frames.put(b"f" * BIG)
+    assert len(_recorded(heard, "ditch/r/body/frame")) == BIG
+    big_acc.put(b"a" * BIG)
+    assert len(_recorded(heard, "ditch/r/body/accelerometers")) == BIG
+    # the body's low-latency link lives on: a long message on it would have ended it
+    state.put(_state(1))
+    assert box.take(1, 5.0).step == 1
+    assert _recorded(heard, "ditch/r/body/state") == _state(1)  # (state 0 went by above)
+
+
+def test_an_ordinary_run_keeps_one_session():
+    where = transport.endpoint(transport.free_port())
+    router = zenoh.open(transport.config(listen=[where], mode="router"))
+    part = Participant({"run_id": "r", "component": "body", "connect": where})
+    try:
+        assert part.bulk is part.session
+        assert not isinstance(part.bulk_publisher("frame"), Matched)
+        assert not isinstance(part.publisher("monitors"), Matched)
+    finally:
+        part.close()
+        router.close()
+
+
+def test_a_first_put_on_the_ordinary_session_waits_for_a_subscriber(monkeypatch):
+    class Pub:
+        def __init__(self):
+            self.calls, self.matching_status = [], type("S", (), {"matching": False})()
+
+        def put(self, data):
+            self.calls.append((time.monotonic(), data))
+
+    monkeypatch.setattr(participant, "MATCH_WAIT_S", 0.2)
+    pub = Pub()
+    m = Matched(pub)
+    t0 = time.monotonic()
+    m.put(b"1")  # nobody listens: it gives up after MATCH_WAIT_S and sends anyway
+    assert pub.calls[0][0] - t0 >= 0.19 and pub.calls[0][1] == b"1"
+    t1 = time.monotonic()
+    m.put(b"2")  # only the first put waits
+    assert pub.calls[1][0] - t1 < 0.1
+
+
+def test_the_largest_accelerometer_message_bounds_every_one():
+    import numpy as np
+    rng = np.random.default_rng(3)
+    for n in (1, 3, 40):
+        names = [f"accelerometer-{i}" for i in range(n)]
+        bound = _largest_accelerometers(names)
+        for _ in range(20):
+            msg = schemas.Accelerometers(step=int(rng.integers(0, 2 ** 62)),
+                                         sim_time=float(rng.uniform(-1e9, 1e9)), names=names,
+                                         acceleration=[schemas.vec3(v) for v in
+                                                       rng.normal(0, 1e6, (n, 3))])
+            assert len(schemas.encode(msg)) <= bound
+    # the scene's three on the helicopter fit a low-latency link; thousands do not
+    assert _largest_accelerometers(["cg", "cockpit", "tail"]) <= transport.LOWLATENCY_MAX_BYTES
+    assert _largest_accelerometers([f"a{i}" for i in range(2000)]) > transport.LOWLATENCY_MAX_BYTES
