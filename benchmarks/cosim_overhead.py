@@ -16,6 +16,12 @@ step (`cpu/step` of the run's summary).
     python benchmarks/cosim_overhead.py --dp 0.018 --rounds 6 \\
         --config stack "spin20k:GOMP_SPINCOUNT=20000"     # A B against an environment change
     python benchmarks/cosim_overhead.py --json
+    python benchmarks/cosim_overhead.py --paired --config lowlat "ordinary:DITCH_ZENOH_LOWLATENCY=0"
+
+--paired runs each stack run at the same time as an in-process run of the same scene, the two
+taking turns every 16 steps (services/assemble/baton.py), and compares window i of the one with
+window i of the other: seconds apart, on a machine the other run leaves idle, so the ratio holds
+where this machine's speed drifts between runs and within them.
 
 A configuration is `NAME` (the stack as it is) or `NAME:VAR=VALUE,VAR=VALUE` (the stack with
 those environment variables for the launcher and every service). The first step (numba's cache,
@@ -55,18 +61,53 @@ def per_step(r: dict) -> float:
     return r["wall_s"] / r["steps"]
 
 
-def run_once(scene, dp, end, in_process, env_extra, out_dir) -> dict:
+def command(scene, dp, end, in_process, out_dir) -> list:
     cmd = [sys.executable, "-m", "services.cli", "run", scene, "--dp", str(dp), "--end", str(end)]
-    cmd += ["--in-process"] if in_process else ["--out", out_dir]
+    # (a paired run waits for the other's windows: the step deadline must allow them)
+    return cmd + (["--in-process"] if in_process else ["--out", out_dir, "--deadline", "120"])
+
+
+def run_once(scene, dp, end, in_process, env_extra, out_dir) -> dict:
+    cmd = command(scene, dp, end, in_process, out_dir)
     env = dict(os.environ, **env_extra)
     try:
         r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=3600)
     except subprocess.TimeoutExpired:
         raise SystemExit(f"{' '.join(cmd)}: no result within an hour") from None
-    text = r.stdout + r.stderr
+    return parse(cmd, r.returncode, r.stdout + r.stderr)
+
+
+def run_paired(scene, dp, end, env_extra, out_dir) -> tuple:
+    """The stack and the in-process run at once, taking turns window by window
+    (services/assemble/baton.py): (stack result, in-process result, per-window ratios)."""
+    folder = tempfile.mkdtemp(dir=out_dir)
+    for f in ("a2b", "b2a"):
+        os.mkfifo(os.path.join(folder, f))
+    procs = []
+    for role, in_process, extra in (("a", False, env_extra), ("b", True, {})):
+        cmd = command(scene, dp, end, in_process, out_dir)
+        env = dict(os.environ, **extra, DITCH_BENCH_BATON=f"{folder},{role}")
+        procs.append((cmd, subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                                            stderr=subprocess.STDOUT, text=True)))
+    res = []
+    for cmd, p in procs:
+        try:
+            text, _ = p.communicate(timeout=3600)
+        except subprocess.TimeoutExpired:
+            for _, q in procs:
+                q.kill()
+            raise SystemExit(f"{' '.join(cmd)}: no result within an hour") from None
+        res.append(parse(cmd, p.returncode, text))
+    a, b = ([float(x) for x in open(os.path.join(folder, f"{r}.windows"))] for r in "ab")
+    # the first two windows overlap the other run's start (imports, numba's cache): left out
+    ratios = [x / y for x, y in zip(a[2:], b[2:])]
+    return res[0], res[1], ratios
+
+
+def parse(cmd, returncode, text) -> dict:
     wall, steps = WALL.search(text), STEPS.search(text)
-    if r.returncode != 0 or wall is None or steps is None:
-        raise SystemExit(f"{' '.join(cmd)} failed (exit {r.returncode}):\n{text[-2000:]}")
+    if returncode != 0 or wall is None or steps is None:
+        raise SystemExit(f"{' '.join(cmd)} failed (exit {returncode}):\n{text[-2000:]}")
     ex, cpu, fast = EXCHANGE.search(text), CPU.search(text), FAST.search(text)
     return {"wall_s": float(wall.group(1)), "steps": int(steps.group(1)),
             "particles": int(PARTICLES.search(text).group(1)),
@@ -83,12 +124,17 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=4, help="rounds of (in-process, each config)")
     ap.add_argument("--config", nargs="+", default=["stack"],
                     help="NAME or NAME:VAR=VALUE,... (environment of a stack run)")
+    ap.add_argument("--paired", action="store_true",
+                    help="run each stack run beside an in-process run, the two taking turns "
+                         "window by window, and compare window with window")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     configs = [parse_config(c) for c in args.config]
     names = [n for n, _ in configs]
     if "in-process" in names or len(set(names)) != len(names):
         raise SystemExit("--config: names must be distinct and not 'in-process' (the baseline)")
+    if args.paired:
+        return paired(args, configs)
     rows = []
     with tempfile.TemporaryDirectory() as out:
         for dp in args.dp:
@@ -144,6 +190,59 @@ def main(argv=None) -> int:
               f"{r['overhead_pct_median']:>6.1f}% {fast5:>7} {ex:>11}  "
               + " ".join(f"{o:+.1f}" for o in r["overhead_pct_rounds"]) + "; "
               + " ".join("-" if o is None else f"{o:+.1f}" for o in r["overhead_pct_fast_rounds"]))
+        if r["cpu_per_step_last"]:
+            print(f"{'':>30}cpu/step (last round): {r['cpu_per_step_last']}")
+    return 0
+
+
+def paired(args, configs) -> int:
+    """--paired: per configuration and round, a stack run and an in-process run taking turns;
+    the overhead of each window pair, their median over a round, and the median of the rounds."""
+    rows = []
+    with tempfile.TemporaryDirectory() as out:
+        for dp in args.dp:
+            got = {n: [] for n, _ in configs}
+            for k in range(args.rounds):
+                for n, env in (configs[k % len(configs):] + configs[:k % len(configs)]):
+                    stack, alone, ratios = run_paired(args.scene, dp, args.end, env, out)
+                    if len(ratios) < 3:
+                        raise SystemExit(f"dp {dp:g}: {len(ratios) + 2} windows of 16 steps; "
+                                         f"give a later --end for at least 5")
+                    got[n].append((stack, alone, ratios))
+                    if not args.json:
+                        print(f"  dp {dp:g} round {k + 1} {n:>12}: {len(ratios)} window pairs, "
+                              f"median {100 * (statistics.median(ratios) - 1):+.1f} %",
+                              file=sys.stderr)
+            for n, _ in configs:
+                rounds = [100.0 * (statistics.median(r) - 1.0) for _, _, r in got[n]]
+                every = sorted(100.0 * (x - 1.0) for _, _, r in got[n] for x in r)
+                q = statistics.quantiles(every, n=4)
+                ex = [s["exchange_ms"] for s, _, _ in got[n] if s["exchange_ms"] is not None]
+                rows.append({"dp": dp, "config": n, "particles": got[n][0][0]["particles"],
+                             "steps": got[n][0][0]["steps"], "window_pairs": len(every),
+                             "in_process_ms_per_step": round(
+                                 1e3 * min(per_step(a) for _, a, _ in got[n]), 3),
+                             "overhead_pct_median": round(statistics.median(rounds), 1),
+                             "overhead_pct_rounds": [round(o, 1) for o in rounds],
+                             "overhead_pct_windows_quartiles": [round(v, 1) for v in q],
+                             "exchange_ms_median": round(statistics.median(ex), 3) if ex else None,
+                             "cpu_per_step_last": got[n][-1][0]["cpu"]})
+    if args.json:
+        print(json.dumps({"benchmark": "cosim-overhead-paired", "scene": args.scene,
+                          "end": args.end, "rounds": args.rounds, "runs": rows}))
+        return 0
+    print(f"{args.scene} to t = {args.end:g} s, paired: each stack run beside an in-process run, "
+          f"the two taking turns every 16 steps; the overhead of window i over the stack against "
+          f"window i in-process (seconds apart), the median per round, the median of "
+          f"{args.rounds} rounds, and the quartiles of every window pair")
+    print(f"{'dp':>6} {'particles':>10} {'config':>12} {'in-proc ms':>10} {'median':>7} "
+          f"{'quartiles':>17} {'exchange ms':>11}  rounds")
+    for r in rows:
+        ex = f"{r['exchange_ms_median']:.3f}" if r["exchange_ms_median"] is not None else "-"
+        qs = " / ".join(f"{v:+.1f}" for v in r["overhead_pct_windows_quartiles"])
+        print(f"{r['dp']:>6g} {r['particles']:>10,} {r['config']:>12} "
+              f"{r['in_process_ms_per_step']:>10.2f} {r['overhead_pct_median']:>6.1f}% "
+              f"{qs:>17} {ex:>11}  " + " ".join(f"{o:+.1f}" for o in r["overhead_pct_rounds"]))
         if r["cpu_per_step_last"]:
             print(f"{'':>30}cpu/step (last round): {r['cpu_per_step_last']}")
     return 0

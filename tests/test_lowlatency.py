@@ -3,13 +3,13 @@ a service's low-latency session, everything else (particle frames, oversized acc
 sets) on its ordinary one, so a long message never reaches a link that cannot carry it."""
 import json
 import time
+from types import SimpleNamespace
 
 import pytest
 import zenoh
 
 import schemas
 from services.cosim import keys, participant, transport
-from services.cosim.body import _largest_accelerometers
 from services.cosim.launcher import lowlatency
 from services.cosim.participant import Matched, Participant
 
@@ -40,6 +40,9 @@ def stack():
     router = zenoh.open(transport.config(listen=[where], mode="router", lowlatency=True))
     body = Participant({"run_id": "r", "component": "body", "connect": where, "lowlatency": True})
     sph = Participant({"run_id": "r", "component": "sph", "connect": where, "lowlatency": True})
+    # a body with far too many accelerometers for one low-latency batch
+    body._scene = SimpleNamespace(bodies=[SimpleNamespace(
+        accelerometers=[(f"a{i}", (0.0, 0.0, 0.0)) for i in range(2000)])])
     rec = zenoh.open(transport.config(router=where))
     heard = rec.declare_subscriber(keys.run_keys("r"), zenoh.handlers.FifoChannel(1000))
     time.sleep(0.3)
@@ -71,7 +74,7 @@ def test_step_messages_and_long_messages_each_take_a_link_that_carries_them(stac
     box = sph.inbox("body", "state")
     state = body.publisher("state")
     frames = body.bulk_publisher("frame")
-    big_acc = body.publisher("accelerometers", max_bytes=10 * BIG)  # too long for low latency
+    big_acc = body.publisher("accelerometers")  # too long for low latency: the ordinary session
     time.sleep(0.3)
     state.put(_state(0))
     assert box.take(0, 5.0).step == 0
@@ -122,13 +125,21 @@ def test_the_largest_accelerometer_message_bounds_every_one():
     rng = np.random.default_rng(3)
     for n in (1, 3, 40):
         names = [f"accelerometer-{i}" for i in range(n)]
-        bound = _largest_accelerometers(names)
+        bound = keys.largest_accelerometers(names)
         for _ in range(20):
             msg = schemas.Accelerometers(step=int(rng.integers(0, 2 ** 62)),
                                          sim_time=float(rng.uniform(-1e9, 1e9)), names=names,
                                          acceleration=[schemas.vec3(v) for v in
                                                        rng.normal(0, 1e6, (n, 3))])
             assert len(schemas.encode(msg)) <= bound
-    # the scene's three on the helicopter fit a low-latency link; thousands do not
-    assert _largest_accelerometers(["cg", "cockpit", "tail"]) <= transport.LOWLATENCY_MAX_BYTES
-    assert _largest_accelerometers([f"a{i}" for i in range(2000)]) > transport.LOWLATENCY_MAX_BYTES
+    # the helicopter's three fit a low-latency link; thousands do not, and then go the ordinary
+    # way for publisher and recorder alike
+    from services.scene import load_scene
+    heli = load_scene("heli-drop-calm")
+    assert ("body", "accelerometers") in keys.lowlatency_topics(heli)
+    many = SimpleNamespace(bodies=[SimpleNamespace(
+        accelerometers=[(f"a{i}", (0.0, 0.0, 0.0)) for i in range(2000)])])
+    assert keys.lowlatency_topics(many) == keys.LOWLATENCY_TOPICS - {("body", "accelerometers")}
+    assert keys.lowlatency_topics(SimpleNamespace(bodies=[])) == keys.LOWLATENCY_TOPICS
+    assert keys.largest_accelerometers(["cg", "cockpit", "tail"]) <= transport.LOWLATENCY_MAX_BYTES
+    assert keys.largest_accelerometers([f"a{i}" for i in range(2000)]) > transport.LOWLATENCY_MAX_BYTES

@@ -59,6 +59,8 @@ def timed_run(scene: Scene, on_output=None, output_dt=None, quiet=False, label=N
     or loading the numba cache) is timed apart from the stepping; before_stepping(run) is
     called between them; on_step(run) after every step (the step-0 state included, so a probe
     log starts at t = 0)."""
+    from .baton import chain, from_env
+    on_step = chain(on_step, from_env())  # (a paired benchmark's turns; None otherwise)
     run = build_run(scene)
     if on_step is not None:
         on_step(run)

@@ -97,14 +97,6 @@ def scene_message(shape, dim: int, name: str = "body"):
     return msg
 
 
-def _largest_accelerometers(names) -> int:
-    """The longest Accelerometers message these accelerometers can make [bytes] (the fields
-    that vary are fixed-width doubles but the step, sent as a varint: take its widest)."""
-    return len(schemas.encode(schemas.Accelerometers(
-        step=2 ** 63 - 1, sim_time=-1e300, names=names,
-        acceleration=[schemas.vec3((-1e300, -1e300, -1e300)) for _ in names])))
-
-
 def main(config: dict) -> int:
     return serve(config, _work)
 
@@ -122,7 +114,7 @@ def _work(part) -> None:
     sph_in = part.inbox("sph", "loads")
     rotor_in = part.inbox("rotor", "loads") if scene.rotor else None
     names, points = accelerometer_points(scene.bodies[0])
-    acc_pub = part.publisher("accelerometers", _largest_accelerometers(names)) if names else None
+    acc_pub = part.publisher("accelerometers") if names else None
     first, deadline = part.begin()
     # once, after the start (the recorder is listening by then): it is in the log for anyone
     # who opens it later

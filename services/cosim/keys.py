@@ -36,11 +36,36 @@ TOPICS = {
 
 
 # The step messages: fixed-size, on every step's critical path. On the launcher's own router
-# they travel on the services' low-latency sessions (services/cosim/transport.py); every other
-# topic on their ordinary one. The accelerometers' size follows the scene: they go low-latency
-# only when the largest message they can make fits (Participant.publisher's max_bytes).
+# they travel on the services' low-latency sessions (services/cosim/transport.py), publisher and
+# subscriber alike; every other topic on their ordinary one. The accelerometers' size follows
+# the scene: they go low-latency only when the longest message they can make fits
+# (lowlatency_topics).
 LOWLATENCY_TOPICS = frozenset({("body", "state"), ("sph", "loads"), ("rotor", "loads"),
                                ("rotor", "state"), ("sph", "surface"), ("body", "accelerometers")})
+
+
+def largest_accelerometers(names) -> int:
+    """The longest Accelerometers message these accelerometers can make [bytes] (the values are
+    fixed-width doubles, the step a varint: taken at its widest)."""
+    return len(schemas.encode(schemas.Accelerometers(
+        step=2 ** 63 - 1, sim_time=-1e300, names=list(names),
+        acceleration=[schemas.vec3((-1e300, -1e300, -1e300)) for _ in names])))
+
+
+def lowlatency_topics(scene) -> frozenset:
+    """The (component, topic) pairs of this scene that travel low-latency: LOWLATENCY_TOPICS,
+    less the accelerometers when their longest message would not fit one low-latency batch.
+    The publisher and the recorder both decide by it, from the same scene."""
+    from .transport import LOWLATENCY_MAX_BYTES
+    names = [n for n, _ in scene.bodies[0].accelerometers] if scene.bodies else []
+    if largest_accelerometers(names) > LOWLATENCY_MAX_BYTES:
+        return LOWLATENCY_TOPICS - {("body", "accelerometers")}
+    return LOWLATENCY_TOPICS
+
+
+def recorded_topics():
+    """Every (component, topic) the recorder writes."""
+    return (set(TOPICS) | set(FOXGLOVE_TOPICS)) - {("recorder", "flushed")}
 
 
 def key(run_id: str, component: str, topic: str) -> str:

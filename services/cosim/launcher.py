@@ -298,8 +298,6 @@ class Stack:
 
     def spawn(self, comp: str) -> None:
         cfg = dict(self.base, **self.recorder_extra) if comp == "recorder" else dict(self.base)
-        if comp == "recorder":  # it hears every key, particle frames too: an ordinary link
-            cfg["lowlatency"] = False
         if comp in self.creds:
             mine = dict(self.creds[comp])
             if "tls" in mine:

@@ -137,6 +137,7 @@ class Participant:
         self._control = self.session.declare_subscriber(
             keys.key(self.run_id, "launcher", "control"), self._on_control)
         self._token = None
+        self._scene = None
         self.clock = StepClock()
 
     def announce(self):
@@ -177,9 +178,11 @@ class Participant:
             self._wake_waiting()
 
     def scene(self):
-        """The run's scene, with the launcher's overrides."""
-        from ..scene import load_scene
-        return load_scene(self.config["scene"], self.config.get("overrides") or {})
+        """The run's scene, with the launcher's overrides (read once)."""
+        if self._scene is None:
+            from ..scene import load_scene
+            self._scene = load_scene(self.config["scene"], self.config.get("overrides") or {})
+        return self._scene
 
     def begin(self):
         """Announce (after every subscriber is declared), wait for the start; returns the
@@ -200,15 +203,14 @@ class Participant:
         return Inbox(self.session, keys.key(self.run_id, component, topic),
                      keys.TOPICS[(component, topic)], self)
 
-    def publisher(self, topic: str, max_bytes: int = None):
+    def publisher(self, topic: str):
         """A step publisher (lossless, real-time, express) of this component's `topic`: on the
-        low-latency session for the step messages (keys.LOWLATENCY_TOPICS) whose largest
-        message, `max_bytes` when its size varies, fits it; else on the ordinary session."""
+        low-latency session for the scene's step messages (keys.lowlatency_topics), else on
+        the ordinary session."""
         k = keys.key(self.run_id, self.component, topic)
         if self.bulk is self.session:
             return keys.step_publisher(self.session, k)
-        if ((self.component, topic) in keys.LOWLATENCY_TOPICS
-                and (max_bytes is None or max_bytes <= transport.LOWLATENCY_MAX_BYTES)):
+        if (self.component, topic) in keys.lowlatency_topics(self.scene()):
             return keys.step_publisher(self.session, k)
         return Matched(keys.step_publisher(self.bulk, k))
 

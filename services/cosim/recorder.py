@@ -4,7 +4,7 @@ One channel per key, each schema written once (protobuf FileDescriptorSet), chun
 flushed every second so a crash loses at most the last second. log_time = run epoch + sim time
 [ns], sequence = step (the message's own field, else the step its publisher attached: Foxglove
 messages have no step field). Messages wait in Zenoh's FIFO channel; the main thread writes
-them in batches.
+them in batches. Beside a low-latency session it subscribes on two (`subscribe`).
 """
 import json
 import signal
@@ -24,6 +24,7 @@ FLUSH_EVERY_S = 1.0
 DRAIN_EVERY_S = 0.05    # how often the recorder writes what has come
 POLL_S = 0.002          # the nap of the final drain's reads when nothing is waiting
 QUEUE_MESSAGES = 8192   # messages Zenoh holds for the recorder before it holds the senders back
+READY_WAIT_S = 30.0     # how long the recorder waits for the router to know its subscriptions
 
 
 def _times(msg, epoch_ns: int, step=None):
@@ -74,6 +75,38 @@ class McapLog:
         self.f.close()
 
 
+def subscribe(part) -> list:
+    """The recorder's subscriptions, each a FIFO channel. On one session: the whole run. Beside a
+    low-latency session (services/cosim/transport.py): the scene's step messages on it, every
+    other topic by name on the ordinary session, never one key on both (the router would send
+    it twice) and never a long message to the low-latency link (it would end the link). The
+    ordinary session's subscriptions reach the router on a link of their own, so before the
+    recorder declares itself alive it sends itself a message across them: once that comes back
+    on the low-latency link, the router knows of them (each link is in order), and the start
+    barrier holds for both."""
+    def sub(session, k):
+        return session.declare_subscriber(k, zenoh.handlers.FifoChannel(QUEUE_MESSAGES),
+                                          allowed_origin=zenoh.Locality.REMOTE)
+    if part.bulk is part.session:
+        return [sub(part.session, keys.run_keys(part.run_id))]
+    low = keys.lowlatency_topics(part.scene())
+    subs = [sub(part.session if t in low else part.bulk, keys.key(part.run_id, *t))
+            for t in sorted(keys.recorded_topics())]
+    ready = keys.key(part.run_id, "recorder", "ready")
+    echo = part.session.declare_subscriber(ready, zenoh.handlers.FifoChannel(64))
+    probe = part.bulk.declare_publisher(ready)
+    until = time.monotonic() + READY_WAIT_S
+    while echo.try_recv() is None:
+        if time.monotonic() > until:
+            raise TimeoutError(f"recorder: its subscriptions did not reach the router in "
+                               f"{READY_WAIT_S:g} s")
+        probe.put(b"")
+        time.sleep(0.005)
+    probe.undeclare()
+    echo.undeclare()
+    return subs
+
+
 def main(config: dict) -> int:
     part = Participant(config)
     # the launcher's SIGTERM (when the stop takes too long) ends the loop, so the footer is
@@ -86,9 +119,7 @@ def main(config: dict) -> int:
     # slows, nothing is lost).
     # Remote messages only: its own "flushed" put, delivered in the putting thread, would block
     # on a full channel that only this thread drains.
-    sub = part.session.declare_subscriber(keys.run_keys(part.run_id),
-                                          zenoh.handlers.FifoChannel(QUEUE_MESSAGES),
-                                          allowed_origin=zenoh.Locality.REMOTE)
+    subs = subscribe(part)
     log = McapLog(config["log"], config.get("metadata", {}))
     epoch = int(config.get("epoch_ns", time.time_ns()))
     bad = []
@@ -119,10 +150,18 @@ def main(config: dict) -> int:
         elif k.endswith("/sph/particles"):
             newest[1] += 1
 
+    def take():
+        """The next message waiting on any of the subscriptions, else None."""
+        for sub in subs:
+            sample = sub.try_recv()
+            if sample is not None:
+                return sample
+        return None
+
     def drain(timeout):
         """Write the next message; False when none came within `timeout` seconds."""
         until = time.monotonic() + timeout
-        while (sample := sub.try_recv()) is None:
+        while (sample := take()) is None:
             if time.monotonic() >= until:
                 return False
             time.sleep(POLL_S)
@@ -141,7 +180,7 @@ def main(config: dict) -> int:
             # cannot clear must not hold back the flushes (the launcher commits checkpoints by
             # them, and a crash would lose more than a second)
             while time.monotonic() - last_flush < FLUSH_EVERY_S:
-                sample = sub.try_recv()
+                sample = take()
                 if sample is None:
                     emptied = True
                     break
@@ -161,7 +200,8 @@ def main(config: dict) -> int:
             log.close()
         except Exception as e:
             print(f"recorder: could not finish the log: {e}", file=sys.stderr)
-        sub.undeclare()
+        for sub in subs:
+            sub.undeclare()
         if bad:
             print(f"recorder: {len(bad)} undecodable message(s), first: {bad[0]}", file=sys.stderr)
         print(json.dumps({"recorded": log.counts}), file=sys.stderr)

@@ -270,8 +270,10 @@ def _work(part) -> None:
             save(run)
             schedule.taken()
 
+    from ..assemble.baton import chain, from_env
     advance(run, scene.time.end, output_dt=scene.time.output_every, on_output=on_output,
-            progress=progress, on_step=on_step, next_output=saved.get("next_output"))
+            progress=progress, on_step=chain(on_step, from_env()),  # (a paired benchmark's turns)
+            next_output=saved.get("next_output"))
     text = summary(run)
     if "s" in first:
         text += (f"\nfirst step  {first['s']:.2f} s (compiling or loading the numba cache, "
