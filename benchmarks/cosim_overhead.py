@@ -35,6 +35,8 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -86,18 +88,32 @@ def run_paired(scene, dp, end, env_extra, out_dir) -> tuple:
     procs = []
     for role, in_process, extra in (("a", False, env_extra), ("b", True, {})):
         cmd = command(scene, dp, end, in_process, out_dir)
-        env = dict(os.environ, **extra, DITCH_BENCH_BATON=f"{folder},{role}")
+        env = dict(os.environ, **extra)
+        env["DITCH_BENCH_BATON"] = f"{folder},{role}"
         procs.append((cmd, subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                                             stderr=subprocess.STDOUT, text=True)))
-    res = []
-    for cmd, p in procs:
-        try:
-            text, _ = p.communicate(timeout=3600)
-        except subprocess.TimeoutExpired:
-            for _, q in procs:
-                q.kill()
-            raise SystemExit(f"{' '.join(cmd)}: no result within an hour") from None
-        res.append(parse(cmd, p.returncode, text))
+    # one that fails would leave the other waiting for its turn (or for the FIFO to open):
+    # the first failure ends both
+    texts = [None, None]
+    readers = [threading.Thread(target=lambda i=i, p=p: texts.__setitem__(i, p.communicate()[0]))
+               for i, (_, p) in enumerate(procs)]
+    for t in readers:
+        t.start()
+    until = time.monotonic() + 3600
+    while any(t.is_alive() for t in readers):
+        failed = any(p.poll() not in (None, 0) for _, p in procs)
+        if failed or time.monotonic() > until:
+            for _, p in procs:
+                if p.poll() is None:
+                    p.kill()
+        time.sleep(0.2)
+    for t in readers:
+        t.join()
+    # the one that failed on its own is reported, not the one killed for it
+    own = [i for i, (_, p) in enumerate(procs) if p.returncode not in (0, -9)]
+    for i in own + [i for i in range(2) if i not in own]:
+        parse(procs[i][0], procs[i][1].returncode, texts[i])
+    res = [parse(cmd, p.returncode, text) for (cmd, p), text in zip(procs, texts)]
     a, b = ([float(x) for x in open(os.path.join(folder, f"{r}.windows"))] for r in "ab")
     # the first two windows overlap the other run's start (imports, numba's cache): left out
     ratios = [x / y for x, y in zip(a[2:], b[2:])]
