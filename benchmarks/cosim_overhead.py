@@ -20,7 +20,7 @@ step (`cpu/step` of the run's summary).
 
 --paired runs each stack run at the same time as an in-process run of the same scene, the two
 taking turns every 16 steps (services/assemble/baton.py), and compares window i of the one with
-window i of the other: seconds apart, on a machine the other run leaves idle, so the ratio holds
+window i of the other: seconds apart, the other run waiting (its background work aside), so the ratio holds
 where this machine's speed drifts between runs and within them.
 
 A configuration is `NAME` (the stack as it is) or `NAME:VAR=VALUE,VAR=VALUE` (the stack with

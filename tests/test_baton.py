@@ -30,8 +30,8 @@ def test_two_runs_alternate_and_the_survivor_goes_on(tmp_path):
             baton(run)  # a step within the next window: no hand-over
         baton.close()
 
-    threads = [threading.Thread(target=play, args=("a", 3)),
-               threading.Thread(target=play, args=("b", 5))]
+    threads = [threading.Thread(target=play, args=("a", 3), daemon=True),
+               threading.Thread(target=play, args=("b", 5), daemon=True)]
     for t in threads:
         t.start()
     for t in threads:

@@ -43,10 +43,19 @@ def stack():
     # a body with far too many accelerometers for one low-latency batch
     body._scene = SimpleNamespace(bodies=[SimpleNamespace(
         accelerometers=[(f"a{i}", (0.0, 0.0, 0.0)) for i in range(2000)])])
+    sph._scene = body._scene
     rec = zenoh.open(transport.config(router=where))
     heard = rec.declare_subscriber(keys.run_keys("r"), zenoh.handlers.FifoChannel(1000))
+    # the body's low-latency link, watched: a message too long for it would end it (and the
+    # client would reconnect at once, so only the token's going tells)
+    body.announce()
+    gone = []
+    watch = rec.liveliness().declare_subscriber(
+        keys.liveliness_key("r", "**"),
+        lambda s: gone.append(str(s.key_expr)) if s.kind == zenoh.SampleKind.DELETE else None)
     time.sleep(0.3)
-    yield body, sph, heard
+    yield body, sph, heard, gone
+    watch.undeclare()
     for p in (body, sph):
         p.close()
     rec.close()
@@ -69,7 +78,7 @@ def _state(k):
 
 
 def test_step_messages_and_long_messages_each_take_a_link_that_carries_them(stack):
-    body, sph, heard = stack
+    body, sph, heard, gone = stack
     assert body.bulk is not body.session  # two sessions: low-latency and ordinary
     box = sph.inbox("body", "state")
     state = body.publisher("state")
@@ -86,6 +95,8 @@ def test_step_messages_and_long_messages_each_take_a_link_that_carries_them(stac
     state.put(_state(1))
     assert box.take(1, 5.0).step == 1
     assert _recorded(heard, "ditch/r/body/state") == _state(1)  # (state 0 went by above)
+    time.sleep(0.3)
+    assert gone == []
 
 
 def test_an_ordinary_run_keeps_one_session():

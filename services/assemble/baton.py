@@ -1,8 +1,10 @@
 """Taking turns with another run, for benchmarks/cosim_overhead.py --paired: two runs of one
 scene (over the stack, and in one process) step in alternate windows of STEP_WINDOW steps, one
 waiting while the other steps, and each writes the wall time of its windows to a file. Window i
-of the one and window i of the other are then seconds apart on an otherwise idle machine, so
+of the one and window i of the other are then seconds apart on the same machine, so
 their ratio holds where this machine's speed drifts up to 2x between runs and within them.
+(The waiting one is not quite idle: a stack's recorder and router finish their work of the last
+window during the other's turn, which biases the stack's overhead read low by part of it.)
 
 Set by the environment (a benchmark aid: nothing else reads it):
     DITCH_BENCH_BATON=<folder>,<a|b>

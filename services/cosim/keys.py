@@ -39,14 +39,16 @@ TOPICS = {
 # they travel on the services' low-latency sessions (services/cosim/transport.py), publisher and
 # subscriber alike; every other topic on their ordinary one. The accelerometers' size follows
 # the scene: they go low-latency only when the longest message they can make fits
-# (lowlatency_topics).
+# (lowlatency_topics). The launcher's router then runs without QoS lanes (Zenoh's low-latency
+# transport requires it), so on its links the priorities below order nothing: the step messages
+# are kept clear of the bulk ones by travelling on links of their own.
 LOWLATENCY_TOPICS = frozenset({("body", "state"), ("sph", "loads"), ("rotor", "loads"),
                                ("rotor", "state"), ("sph", "surface"), ("body", "accelerometers")})
 
 
 def largest_accelerometers(names) -> int:
-    """The longest Accelerometers message these accelerometers can make [bytes] (the values are
-    fixed-width doubles, the step a varint: taken at its widest)."""
+    """A bound on the Accelerometers messages these accelerometers make [bytes] (the values
+    are fixed-width doubles; the step, a varint, taken at 2^63 - 1: 9 bytes)."""
     return len(schemas.encode(schemas.Accelerometers(
         step=2 ** 63 - 1, sim_time=-1e300, names=list(names),
         acceleration=[schemas.vec3((-1e300, -1e300, -1e300)) for _ in names])))

@@ -560,7 +560,8 @@ def lowlatency() -> bool:
     transport (services/cosim/transport.py): yes, unless DITCH_ZENOH_LOWLATENCY=0 (to measure
     against the ordinary transport: benchmarks/cosim_overhead.py --config). A router of the
     user's (--router) keeps its own transport."""
-    return os.environ.get("DITCH_ZENOH_LOWLATENCY", "1").strip() not in ("0", "false", "no")
+    return os.environ.get("DITCH_ZENOH_LOWLATENCY", "1").strip().lower() not in ("0", "false",
+                                                                                 "no", "off")
 
 
 def router_config(router: str, run_id: str = "", creds: dict = None, certs: dict = None,

@@ -119,7 +119,8 @@ class Participant:
         self.run_id = config["run_id"]
         self.component = config["component"]
         # a client of the launcher's router (or of the user's router): the router forwards every
-        # key, and a service's subscriptions reach it before its liveliness token does
+        # key, and a service's subscriptions on the session of its token reach it before the
+        # token does (the recorder's on the other session: recorder.subscribe)
         where = dict(connect=[config["connect"]] if config.get("connect") else [],
                      router=config.get("router", ""), mode="client", auth=config.get("auth"),
                      tls=config.get("tls"))
@@ -127,7 +128,11 @@ class Participant:
         self.session = zenoh.open(transport.config(**where, lowlatency=low))
         # with a low-latency session, an ordinary one beside it for all but the step messages
         # (a low-latency link carries no message over transport.LOWLATENCY_MAX_BYTES)
-        self.bulk = zenoh.open(transport.config(**where)) if low else self.session
+        try:
+            self.bulk = zenoh.open(transport.config(**where)) if low else self.session
+        except BaseException:
+            self.session.close()
+            raise
         self.started = threading.Event()
         self.stopped = threading.Event()
         self.stop_reason = ""
@@ -200,7 +205,11 @@ class Participant:
             raise Aborted(self.stop_reason)
 
     def inbox(self, component: str, topic: str) -> Inbox:
-        return Inbox(self.session, keys.key(self.run_id, component, topic),
+        # on the session its publisher uses: a long message must never reach the low-latency one
+        session = self.session
+        if self.bulk is not self.session and (component, topic) not in keys.lowlatency_topics(self.scene()):
+            session = self.bulk
+        return Inbox(session, keys.key(self.run_id, component, topic),
                      keys.TOPICS[(component, topic)], self)
 
     def publisher(self, topic: str):
@@ -226,14 +235,14 @@ class Participant:
 
     def close(self):
         self._closing.set()
-        try:
-            if self._token is not None:
-                self._token.undeclare()
-            if self.bulk is not self.session:
-                self.bulk.close()
-            self.session.close()
-        except Exception:
-            pass
+        for close in ((self._token.undeclare if self._token is not None else None),
+                      (self.bulk.close if self.bulk is not self.session else None),
+                      self.session.close):
+            try:  # each on its own: one that fails must not keep the others open
+                if close is not None:
+                    close()
+            except Exception:
+                pass
 
 
 class Matched:

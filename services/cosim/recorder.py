@@ -123,11 +123,30 @@ def main(config: dict) -> int:
     log = McapLog(config["log"], config.get("metadata", {}))
     epoch = int(config.get("epoch_ns", time.time_ns()))
     bad = []
-    # after each flush: the newest step on disk, so the launcher commits only checkpoints the
-    # log covers (a resume must not leave a hole between the segments)
+    # after each flush: the newest step the log holds every message before, so the launcher
+    # commits only checkpoints the log covers (a resume must not leave a hole between the
+    # segments); `covered`
     flushed = part.publisher("flushed")
     newest = [-1, 0]  # newest step written, particle frames written
+    # beside a low-latency session the messages come on two links, each in order but not with
+    # each other: the newest step of the step messages (low-latency) and of the SPH's others
+    # (ordinary: probes, monitors, progress, which it sends at least once a second and after
+    # each checkpoint) are kept apart, and the log covers the lesser
+    two = part.bulk is not part.session
+    low = ({keys.key(part.run_id, *t) for t in keys.lowlatency_topics(part.scene())}
+           if two else set())
+    sph_other = keys.key(part.run_id, "sph", "")
+    frames_key = keys.key(part.run_id, "sph", "particles")
+    streams = {"low": -1, "sph": -1}
+    safe = [-1]  # the newest step covered, as of the last time every channel was empty
     own = keys.key(part.run_id, "recorder", "flushed")
+
+    def covered() -> int:
+        if not two:
+            return newest[0]
+        if streams["low"] < 0:  # no step messages (a scene with no body): the SPH's own
+            return streams["sph"]
+        return min(streams["low"], streams["sph"])
 
     def write(sample) -> None:
         k = str(sample.key_expr)
@@ -145,6 +164,10 @@ def main(config: dict) -> int:
         lt, seq = _times(msg, epoch, keys.attachment_step(sample.attachment))
         log.write(k, data, lt, seq, cls)
         newest[0] = max(newest[0], seq)
+        if k in low:
+            streams["low"] = max(streams["low"], seq)
+        elif k.startswith(sph_other) and k != frames_key:  # (frames lag by design: counted)
+            streams["sph"] = max(streams["sph"], seq)
         if k.endswith(("/sph/loads", "/sph/progress")):  # progress: a scene with no body
             part.clock.stepped(seq)
         elif k.endswith("/sph/particles"):
@@ -183,11 +206,14 @@ def main(config: dict) -> int:
                 sample = take()
                 if sample is None:
                     emptied = True
+                    # every message that has come is written: what it covers is safe to say
+                    # (with a backlog left at a flush, the last safe step is said again)
+                    safe[0] = max(safe[0], covered())
                     break
                 write(sample)
             if time.monotonic() - last_flush >= FLUSH_EVERY_S:
                 log.flush()
-                flushed.put(schemas.encode(schemas.Progress(step=max(newest[0], 0),
+                flushed.put(schemas.encode(schemas.Progress(step=max(safe[0], 0),
                                                             frames=newest[1])))
                 last_flush = time.monotonic()
         # grace for messages still in flight, then everything queued
