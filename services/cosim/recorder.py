@@ -194,6 +194,7 @@ def main(config: dict) -> int:
     try:
         part.announce()
         last_flush = time.monotonic()
+        began = [False]  # the first step's messages flushed
         emptied = True
         while not part.stopped.is_set():
             if emptied:  # (a sleep, not stopped.wait: the SIGTERM handler sets that event, and
@@ -211,7 +212,10 @@ def main(config: dict) -> int:
                     safe[0] = max(safe[0], covered())
                     break
                 write(sample)
-            if time.monotonic() - last_flush >= FLUSH_EVERY_S:
+            # (and once as soon as the first step is in: the head of the run on disk at once,
+            # whenever in the recorder's second the run began)
+            if time.monotonic() - last_flush >= FLUSH_EVERY_S or (newest[0] >= 0 and not began[0]):
+                began[0] = newest[0] >= 0
                 log.flush()
                 flushed.put(schemas.encode(schemas.Progress(step=max(safe[0], 0),
                                                             frames=newest[1])))
