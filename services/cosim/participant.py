@@ -206,22 +206,22 @@ class Participant:
 
     def inbox(self, component: str, topic: str) -> Inbox:
         # on the session its publisher uses: a long message must never reach the low-latency one
-        session = self.session
-        if self.bulk is not self.session and (component, topic) not in keys.lowlatency_topics(self.scene()):
-            session = self.bulk
-        return Inbox(session, keys.key(self.run_id, component, topic),
+        return Inbox(self._session_of(component, topic), keys.key(self.run_id, component, topic),
                      keys.TOPICS[(component, topic)], self)
 
     def publisher(self, topic: str):
         """A step publisher (lossless, real-time, express) of this component's `topic`: on the
         low-latency session for the scene's step messages (keys.lowlatency_topics), else on
         the ordinary session."""
-        k = keys.key(self.run_id, self.component, topic)
-        if self.bulk is self.session:
-            return keys.step_publisher(self.session, k)
-        if (self.component, topic) in keys.lowlatency_topics(self.scene()):
-            return keys.step_publisher(self.session, k)
-        return Matched(keys.step_publisher(self.bulk, k))
+        session = self._session_of(self.component, topic)
+        pub = keys.step_publisher(session, keys.key(self.run_id, self.component, topic))
+        return pub if session is self.session else Matched(pub)
+
+    def _session_of(self, component: str, topic: str):
+        """The session a topic travels on: the low-latency one for the scene's step messages."""
+        if self.bulk is self.session or (component, topic) in keys.lowlatency_topics(self.scene()):
+            return self.session
+        return self.bulk
 
     def bulk_publisher(self, topic: str):
         """Particle frames and the like (keys.bulk_publisher), on the ordinary session."""
