@@ -10,9 +10,10 @@ one cell layer along the slowest axis of the cell order (z in 3D, y in 2D) and a
 partners lie in the layers 0..reach ahead of its own and within reach cells across, so blocks
 whose layers differ by a multiple of reach + 1, or whose bands differ by a multiple of 3, write
 disjoint particles: 3 (reach + 1) colours run one after the other, the blocks of a colour in
-parallel, dealt round-robin to the threads (the fluid fills the blocks unevenly, and a static
-split of the block range would give one thread the bottom of the tank). Every particle receives
-its shares in the same order whatever the number of threads: the result is deterministic (it
+parallel, each thread taking the next run of blocks from a shared counter (schedule.py: the
+fluid fills the blocks unevenly, and a thread the machine takes off its core would otherwise
+hold the colour back). Every particle receives its shares in the same order whatever the number
+of threads and whichever thread ran a block: the result is deterministic (it
 differs from the gather loop only in the order of the sums, a few units in the last place).
 
 Antisymmetry gives j's share of each term from i's (x_ji = -x_ij, u_ji = -u_ij):
@@ -23,6 +24,7 @@ corrections, SPS, XSPH, shifting's sums, the repulsive body force, mDBC walls) a
 gather loop (SPHOptions.gather_only names them).
 """
 import functools
+import os
 
 import numba
 import numpy as np
@@ -33,8 +35,16 @@ from .interaction import (P_ALPHA_K, P_C0, P_DELTA_H_C0, P_ETA2, P_GAMMA, P_GX, 
 from .kernels import kernel_wf
 from .kinds import BODY, FLUID
 from .neighbours import row_span, separation
+from .schedule import fetch_add
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient)
+
+# The blocks of a colour go to the threads from a shared counter (schedule.py), GRABS grabs per
+# thread and colour: a thread the machine takes off its core, or one given the densest blocks,
+# no longer holds the colour back. DITCH_PAIR_SCHEDULE=static deals them round-robin instead
+# (to measure the difference; the sums are the same bits either way).
+DYNAMIC = os.environ.get("DITCH_PAIR_SCHEDULE", "dynamic").strip().lower() != "static"
+GRABS = 16
 
 
 @functools.lru_cache(maxsize=None)
@@ -81,7 +91,8 @@ def make_pair_once(scheme: Scheme):
     # and all-pairs forms, compiled apart, must agree bit for bit.
     @njit(parallel=True, cache=True, fastmath={"contract", "arcp"})
     def blocks(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, cell_fluid, ncell, prm,
-               acc, drho, mu_max, rc2, vol, layer_colour, band_colour, threads):
+               acc, drho, mu_max, rc2, vol, layer_colour, band_colour, threads, counter,
+               dynamic):
         h, inv_h, alpha_k = prm[P_H], prm[P_INV_H], prm[P_ALPHA_K]
         support2, eta2, c0 = prm[P_SUPPORT2], prm[P_ETA2], prm[P_C0]
         visc, delta_h_c0 = prm[P_VISC], prm[P_DELTA_H_C0]
@@ -94,10 +105,28 @@ def make_pair_once(scheme: Scheme):
         na = (nlayer - layer_colour + LAYER_COLOURS - 1) // LAYER_COLOURS
         nb = (nband - band_colour + BAND_COLOURS - 1) // BAND_COLOURS
         ntask = max(na, 0) * max(nb, 0)
+        colour = layer_colour * BAND_COLOURS + band_colour
+        # dynamic: each thread takes the next `chunk` blocks from the shared counter
+        # (schedule.py), ~GRABS per thread and colour (a block may hold a handful of particles:
+        # one grab per block cost 13 % at 20k in 2D); static (DITCH_PAIR_SCHEDULE=static, for
+        # comparison): every threads-th block
+        chunk = max(1, ntask // (GRABS * threads)) if dynamic else 1
         for t in prange(threads):
-            for q in range(t, ntask, threads):
+            q = q_end = 0
+            dealt = 0  # static: blocks dealt to this thread so far
+            while True:
+                if q == q_end:  # this grab done: the next
+                    if dynamic:
+                        q = fetch_add(counter, colour, chunk)
+                    else:
+                        q = t + dealt * threads
+                        dealt += 1
+                    if q >= ntask:
+                        break
+                    q_end = min(q + chunk, ntask)
                 s = layer_colour + (q // nb) * LAYER_COLOURS
                 b = band_colour + (q % nb) * BAND_COLOURS
+                q += 1
                 c0_ = s * per_layer + b * R * per_across
                 c1_ = s * per_layer + min((b + 1) * R, nacross) * per_across
                 for i in range(cell_start[c0_], cell_start[c1_]):
@@ -207,10 +236,11 @@ def make_pair_once(scheme: Scheme):
         vol = np.empty(rho.size if DIFF != 0 else 0)
         prepare(rho, mass, kind, prm, acc, drho, mu_max, rc2, vol)
         threads = numba.get_num_threads()
+        counter = np.zeros(LAYER_COLOURS * BAND_COLOURS, np.int64)  # blocks taken, per colour
         for lc in range(LAYER_COLOURS):
             for bc in range(BAND_COLOURS):
                 blocks(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, cell_fluid, ncell,
-                       prm, acc, drho, mu_max, rc2, vol, lc, bc, threads)
+                       prm, acc, drho, mu_max, rc2, vol, lc, bc, threads, counter, DYNAMIC)
 
     def interact(fields, cells, prm, out) -> None:
         """Pair sums of every particle: fields, cells, prm (the P_* floats) -> out, in place."""

@@ -66,6 +66,23 @@ def test_pair_once_gives_the_same_bits_on_one_thread_and_on_all():
         assert np.array_equal(a, b)
 
 
+@pytest.mark.parametrize("dim, dp", [(2, 0.01), (3, 0.04)])
+def test_pair_once_gives_the_same_bits_with_blocks_taken_or_dealt(monkeypatch, dim, dp):
+    """Blocks taken from the shared counter (the default) or dealt round-robin: every
+    particle gets its shares in the same order, so the same bits (in 2D ~260 blocks per
+    colour: a grab holds several)."""
+    from sph_engine import pair_once
+    run = small_tank(dim, dp=dp, jitter=0.3)
+    run.interact = make_pairs(scheme_of(run.opts))
+    out = []
+    for dynamic in (True, False, True):
+        monkeypatch.setattr(pair_once, "DYNAMIC", dynamic)
+        out.append(rates(run))
+    for other in out[1:]:
+        for a, b in zip(out[0], other):
+            assert np.array_equal(a, b)
+
+
 @pytest.mark.parametrize("scene, over", [
     ("floating-cube-2d", {"sph.dp": 0.5}),
     ("dam-break-2d", {"sph.dp": 0.05, "sph.integrator": "verlet"}),

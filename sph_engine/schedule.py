@@ -1,0 +1,42 @@
+"""Dynamic scheduling of a parallel loop's tasks: each thread takes the next task from a shared
+counter (an atomic fetch-and-add) until none is left.
+
+numba's OpenMP layer deals a `prange` statically, whatever the chunk size asked for, so a
+thread that the operating system takes off its core (another process of the run, on a machine
+with no core to spare) holds the whole loop back by the time it was away: the other thread
+finishes its share and waits. With tasks taken from a counter, the thread that is running
+takes the tasks of the one that is not, and a loop loses about half of that time instead of
+all of it; the same counter evens out tasks of unequal size. Which thread runs a task does not
+change what a task computes, so results stay the same bits on any number of threads wherever
+the tasks write disjoint data (the pair-once loop's colours).
+
+    counter = np.zeros(1, np.int64)
+    for t in prange(threads):
+        while True:
+            q = fetch_add(counter, 0, 1)
+            if q >= ntask:
+                break
+            ...task q...
+"""
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+
+@intrinsic
+def fetch_add(typingctx, counter, index, value):
+    """counter[index] += value, atomically; returns the value before. `counter`: a contiguous
+    int64 array shared by the threads. Monotonic ordering is enough: the counter only hands out
+    task numbers, and the tasks' results are read after the loop's barrier."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64
+            and isinstance(index, types.Integer) and isinstance(value, types.Integer)):
+        return None
+    sig = types.int64(counter, types.intp, types.int64)
+
+    def codegen(context, builder, signature, args):
+        arr_t = signature.args[0]
+        ary = context.make_array(arr_t)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, arr_t, ary, [args[1]])
+        return builder.atomic_rmw("add", ptr, args[2], "monotonic")
+
+    return sig, codegen
