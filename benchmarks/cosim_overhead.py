@@ -17,6 +17,7 @@ step (`cpu/step` of the run's summary).
         --config stack "spin20k:GOMP_SPINCOUNT=20000"     # A B against an environment change
     python benchmarks/cosim_overhead.py --json
     python benchmarks/cosim_overhead.py --paired --config lowlat "ordinary:DITCH_ZENOH_LOWLATENCY=0"
+    python benchmarks/cosim_overhead.py --paired --both --config dynamic "static:DITCH_PAIR_SCHEDULE=static"
 
 --paired runs each stack run at the same time as an in-process run of the same scene, the two
 taking turns every 16 steps (services/assemble/baton.py), and compares window i of the one with
@@ -79,14 +80,16 @@ def run_once(scene, dp, end, in_process, env_extra, out_dir) -> dict:
     return parse(cmd, r.returncode, r.stdout + r.stderr)
 
 
-def run_paired(scene, dp, end, env_extra, out_dir) -> tuple:
+def run_paired(scene, dp, end, env_extra, out_dir, both=False) -> tuple:
     """The stack and the in-process run at once, taking turns window by window
-    (services/assemble/baton.py): (stack result, in-process result, per-window ratios)."""
+    (services/assemble/baton.py): (stack result, in-process result, per-window ratios).
+    both: the configuration's environment for the in-process run too (an engine setting, whose
+    overhead over the stack is then measured against the same engine)."""
     folder = tempfile.mkdtemp(dir=out_dir)
     for f in ("a2b", "b2a"):
         os.mkfifo(os.path.join(folder, f))
     procs = []
-    for role, in_process, extra in (("a", False, env_extra), ("b", True, {})):
+    for role, in_process, extra in (("a", False, env_extra), ("b", True, env_extra if both else {})):
         cmd = command(scene, dp, end, in_process, out_dir)
         env = dict(os.environ, **extra)
         env["DITCH_BENCH_BATON"] = f"{folder},{role}"
@@ -143,8 +146,13 @@ def main(argv=None) -> int:
     ap.add_argument("--paired", action="store_true",
                     help="run each stack run beside an in-process run, the two taking turns "
                          "window by window, and compare window with window")
+    ap.add_argument("--both", action="store_true",
+                    help="with --paired: each configuration's environment for its in-process "
+                         "partner too (an engine setting against itself over the stack)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.both and not args.paired:
+        raise SystemExit("--both: only with --paired (unpaired rounds share one in-process run)")
     configs = [parse_config(c) for c in args.config]
     names = [n for n, _ in configs]
     if "in-process" in names or len(set(names)) != len(names):
@@ -220,7 +228,8 @@ def paired(args, configs) -> int:
             got = {n: [] for n, _ in configs}
             for k in range(args.rounds):
                 for n, env in (configs[k % len(configs):] + configs[:k % len(configs)]):
-                    stack, alone, ratios = run_paired(args.scene, dp, args.end, env, out)
+                    stack, alone, ratios = run_paired(args.scene, dp, args.end, env, out,
+                                                      args.both)
                     if len(ratios) < 3:
                         raise SystemExit(f"dp {dp:g}: {len(ratios) + 2} windows of 16 steps; "
                                          f"give a later --end for at least 5")

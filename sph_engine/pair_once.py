@@ -24,7 +24,6 @@ corrections, SPS, XSPH, shifting's sums, the repulsive body force, mDBC walls) a
 gather loop (SPHOptions.gather_only names them).
 """
 import functools
-import os
 
 import numba
 import numpy as np
@@ -35,16 +34,10 @@ from .interaction import (P_ALPHA_K, P_C0, P_DELTA_H_C0, P_ETA2, P_GAMMA, P_GX, 
 from .kernels import kernel_wf
 from .kinds import BODY, FLUID
 from .neighbours import row_span, separation
-from .schedule import fetch_add
+from . import schedule
+from .schedule import GRABS, fetch_add
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient)
-
-# The blocks of a colour go to the threads from a shared counter (schedule.py), GRABS grabs per
-# thread and colour: a thread the machine takes off its core, or one given the densest blocks,
-# no longer holds the colour back. DITCH_PAIR_SCHEDULE=static deals them round-robin instead
-# (to measure the difference; the sums are the same bits either way).
-DYNAMIC = os.environ.get("DITCH_PAIR_SCHEDULE", "dynamic").strip().lower() != "static"
-GRABS = 16
 
 
 @functools.lru_cache(maxsize=None)
@@ -106,10 +99,8 @@ def make_pair_once(scheme: Scheme):
         nb = (nband - band_colour + BAND_COLOURS - 1) // BAND_COLOURS
         ntask = max(na, 0) * max(nb, 0)
         colour = layer_colour * BAND_COLOURS + band_colour
-        # dynamic: each thread takes the next `chunk` blocks from the shared counter
-        # (schedule.py), ~GRABS per thread and colour (a block may hold a handful of particles:
-        # one grab per block cost 13 % at 20k in 2D); static (DITCH_PAIR_SCHEDULE=static, for
-        # comparison): every threads-th block
+        # dynamic: each thread takes the next `chunk` blocks from the shared counter, ~GRABS
+        # per thread and colour (schedule.py); static: every threads-th block
         chunk = max(1, ntask // (GRABS * threads)) if dynamic else 1
         for t in prange(threads):
             q = q_end = 0
@@ -240,7 +231,8 @@ def make_pair_once(scheme: Scheme):
         for lc in range(LAYER_COLOURS):
             for bc in range(BAND_COLOURS):
                 blocks(pos, vel, rho, mass, kind, p_rho2, cell, cell_start, cell_fluid, ncell,
-                       prm, acc, drho, mu_max, rc2, vol, lc, bc, threads, counter, DYNAMIC)
+                       prm, acc, drho, mu_max, rc2, vol, lc, bc, threads, counter,
+                       schedule.DYNAMIC)
 
     def interact(fields, cells, prm, out) -> None:
         """Pair sums of every particle: fields, cells, prm (the P_* floats) -> out, in place."""

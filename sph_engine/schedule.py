@@ -18,9 +18,20 @@ the tasks write disjoint data (the pair-once loop's colours).
                 break
             ...task q...
 """
+import os
+
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+# Grabs from the counter per thread and loop (or colour): enough that a thread away for a while
+# costs a small part of a loop, few enough that the counter's cache line is not fought over
+# (one grab per pair-once block, a handful of particles in 2D, cost 13 % at 20k).
+GRABS = 16
+# DITCH_PAIR_SCHEDULE=static deals the pair loops' work out statically instead, as numba's
+# prange does (to measure the difference; the sums are the same bits either way). The loops
+# take it as an argument at every call (benchmarks/schedule_ab.py turns it in one process).
+DYNAMIC = os.environ.get("DITCH_PAIR_SCHEDULE", "dynamic").strip().lower() != "static"
 
 
 @intrinsic

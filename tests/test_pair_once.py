@@ -71,12 +71,12 @@ def test_pair_once_gives_the_same_bits_with_blocks_taken_or_dealt(monkeypatch, d
     """Blocks taken from the shared counter (the default) or dealt round-robin: every
     particle gets its shares in the same order, so the same bits (in 2D ~260 blocks per
     colour: a grab holds several)."""
-    from sph_engine import pair_once
+    from sph_engine import schedule
     run = small_tank(dim, dp=dp, jitter=0.3)
     run.interact = make_pairs(scheme_of(run.opts))
     out = []
     for dynamic in (True, False, True):
-        monkeypatch.setattr(pair_once, "DYNAMIC", dynamic)
+        monkeypatch.setattr(schedule, "DYNAMIC", dynamic)
         out.append(rates(run))
     for other in out[1:]:
         for a, b in zip(out[0], other):
