@@ -32,15 +32,6 @@ while True:
 """
 
 
-def _value(text):
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
 def _timed(run, steps, step) -> float:
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -65,7 +56,8 @@ def main(argv=None) -> int:
     from services.scene import load_scene
     from sph_engine import schedule
     from sph_engine.solver import step
-    over = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
+    from services.cli import parse_assignments
+    over = parse_assignments(args.set, "--set", dotted=True)  # as `ditch run --set`
     over.setdefault("time.end", 1e6)
     if args.dp:
         over["sph.dp"] = args.dp
