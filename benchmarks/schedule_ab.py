@@ -6,7 +6,7 @@ numba's static split, in one process.
     python benchmarks/schedule_ab.py --scene dam-break-3d --dp 0.03 --steps 10 --set sph.pair_loop=gather
     python benchmarks/schedule_ab.py --scene dam-break-3d --dp 0.03 --steps 10 --scaling
 
-Default: the pair loop's two schedules in turns of --steps steps on one state (the order
+Default: the pair loop's two schedules in turns of --steps steps of one run (the order
 turns each round), the median of the rounds' time ratios. --load MS: beside a process that is
 busy MS ms in every 10 ms (the other processes of a co-simulation on a machine with no core to
 spare). --scaling: the step's time on one thread and on all, for the schedule this process has
@@ -51,6 +51,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not 0.0 <= args.load < 10.0:
         raise SystemExit("--load: ms busy in every 10 ms, 0 <= MS < 10")
+    if args.steps < 1 or args.rounds < 1:
+        raise SystemExit("--steps and --rounds: at least 1")
     import numba
     from services.assemble.run import build_run
     from services.scene import load_scene
@@ -64,14 +66,17 @@ def main(argv=None) -> int:
     run = build_run(load_scene(args.scene, over))
     for _ in range(20):  # compiling, the first sorts
         step(run)
-    hog = None
-    if args.load:
-        code = HOG.format(busy=args.load * 1e-3, idle=(10.0 - args.load) * 1e-3)
-        hog = subprocess.Popen([sys.executable, "-c", code])
     threads = numba.get_num_threads()
+    if args.scaling and threads < 2:
+        raise SystemExit("--scaling: this process has one thread (NUMBA_NUM_THREADS)")
     variants = ((1, threads) if args.scaling else (True, False))
     times = {v: [] for v in variants}
+    hog, dynamic = None, schedule.DYNAMIC
     try:
+        if args.load:
+            code = HOG.format(busy=args.load * 1e-3, idle=(10.0 - args.load) * 1e-3)
+            hog = subprocess.Popen([sys.executable, "-c", code])
+            time.sleep(0.5)  # its start-up not in the first turn
         for r in range(args.rounds):
             for v in (variants if r % 2 == 0 else variants[::-1]):
                 if args.scaling:
@@ -81,6 +86,7 @@ def main(argv=None) -> int:
                 times[v].append(_timed(run, args.steps, step))
     finally:
         numba.set_num_threads(threads)
+        schedule.DYNAMIC = dynamic
         if hog is not None:
             hog.kill()
     a, b = variants

@@ -21,9 +21,12 @@ the tasks write disjoint data (the pair-once loop's colours).
 import os
 
 from numba import types
+from numba.core import config
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+# (The loops that use these are compiled into numba's cache with them: after a change here, clear
+# sph_engine/__pycache__, numba sees only its own file's changes.)
 # Grabs from the counter per thread and loop (or colour): enough that a thread away for a while
 # costs a small part of a loop, few enough that the counter's cache line is not fought over
 # (one grab per pair-once block, a handful of particles in 2D, cost 13 % at 20k).
@@ -34,12 +37,21 @@ GRABS = 16
 DYNAMIC = os.environ.get("DITCH_PAIR_SCHEDULE", "dynamic").strip().lower() != "static"
 
 
+def _fetch_add_python(counter, index, value):
+    """The same in plain Python, for NUMBA_DISABLE_JIT (numba's intrinsics have no Python form;
+    with the JIT off a prange is a plain loop on one thread, so nothing races)."""
+    before = int(counter[index])
+    counter[index] = before + value
+    return before
+
+
 @intrinsic
-def fetch_add(typingctx, counter, index, value):
+def _fetch_add(typingctx, counter, index, value):
     """counter[index] += value, atomically; returns the value before. `counter`: a contiguous
     int64 array shared by the threads. Monotonic ordering is enough: the counter only hands out
     task numbers, and the tasks' results are read after the loop's barrier."""
     if not (isinstance(counter, types.Array) and counter.dtype == types.int64
+            and counter.layout == "C" and counter.mutable
             and isinstance(index, types.Integer) and isinstance(value, types.Integer)):
         return None
     sig = types.int64(counter, types.intp, types.int64)
@@ -51,3 +63,6 @@ def fetch_add(typingctx, counter, index, value):
         return builder.atomic_rmw("add", ptr, args[2], "monotonic")
 
     return sig, codegen
+
+
+fetch_add = _fetch_add_python if config.DISABLE_JIT else _fetch_add

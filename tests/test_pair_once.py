@@ -66,18 +66,23 @@ def test_pair_once_gives_the_same_bits_on_one_thread_and_on_all():
         assert np.array_equal(a, b)
 
 
+@pytest.mark.parametrize("loop", ["pair-once", "gather"])
 @pytest.mark.parametrize("dim, dp", [(2, 0.01), (3, 0.04)])
-def test_pair_once_gives_the_same_bits_with_blocks_taken_or_dealt(monkeypatch, dim, dp):
-    """Blocks taken from the shared counter (the default) or dealt round-robin: every
-    particle gets its shares in the same order, so the same bits (in 2D ~260 blocks per
-    colour: a grab holds several)."""
+def test_either_loop_gives_the_same_bits_with_work_taken_or_dealt(monkeypatch, loop, dim, dp):
+    """Work taken from the shared counter (the default) or dealt out statically: every
+    particle gets its shares in the same order, so the same bits (in 2D ~260 pair-once blocks
+    per colour: a grab holds several). The sums are spoilt before each evaluation, so a
+    particle left out would show."""
     from sph_engine import schedule
-    run = small_tank(dim, dp=dp, jitter=0.3)
-    run.interact = make_pairs(scheme_of(run.opts))
+    run = small_tank(dim, dp=dp, jitter=0.3, pair_loop=loop)
+    assert run.opts.pair_once == (loop == "pair-once")
     out = []
     for dynamic in (True, False, True):
         monkeypatch.setattr(schedule, "DYNAMIC", dynamic)
+        for a in (run.work.acc, run.work.drho, run.work.mu_max):
+            a[...] = np.nan
         out.append(rates(run))
+        assert not any(np.isnan(a).any() for a in out[-1])
     for other in out[1:]:
         for a, b in zip(out[0], other):
             assert np.array_equal(a, b)
