@@ -26,7 +26,7 @@ from .kernels import kernel_wf
 from .kinds import BODY, FLUID, WALL
 from .neighbours import row_span, separation
 from . import schedule
-from .schedule import GRABS, fetch_add
+from .schedule import GRABS, take
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient, repulsive_epsilon,
                     repulsive_force, xsph_coefficient)
@@ -180,11 +180,8 @@ def make_interaction(scheme: Scheme):
             dealt = 0  # static: runs dealt to this thread so far (one: its contiguous share)
             while True:
                 if nxt == end:  # this run done: the next
-                    if dynamic:
-                        nxt = fetch_add(counter, 0, run)
-                    else:
-                        nxt = (t + dealt * threads) * run
-                        dealt += 1
+                    nxt = take(counter, 0, run, t, dealt, threads, dynamic)
+                    dealt += 1
                     if nxt >= n:
                         break
                     end = min(nxt + run, n)

@@ -35,7 +35,7 @@ from .kernels import kernel_wf
 from .kinds import BODY, FLUID
 from .neighbours import row_span, separation
 from . import schedule
-from .schedule import GRABS, fetch_add
+from .schedule import GRABS, take
 from .terms import (artificial_viscosity, continuity_mass, continuity_volume, density_diffusion,
                     hydrostatic_drho, laminar_viscosity, pressure_coefficient)
 
@@ -107,11 +107,8 @@ def make_pair_once(scheme: Scheme):
             dealt = 0  # static: blocks dealt to this thread so far
             while True:
                 if q == q_end:  # this grab done: the next
-                    if dynamic:
-                        q = fetch_add(counter, colour, chunk)
-                    else:
-                        q = t + dealt * threads
-                        dealt += 1
+                    q = take(counter, colour, chunk, t, dealt, threads, dynamic)
+                    dealt += 1
                     if q >= ntask:
                         break
                     q_end = min(q + chunk, ntask)

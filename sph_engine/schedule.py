@@ -20,7 +20,7 @@ the tasks write disjoint data (the pair-once loop's colours).
 """
 import os
 
-from numba import types
+from numba import njit, types
 from numba.core import config
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -66,3 +66,13 @@ def _fetch_add(typingctx, counter, index, value):
 
 
 fetch_add = _fetch_add_python if config.DISABLE_JIT else _fetch_add
+
+
+@njit(cache=True)
+def take(counter, slot, chunk, t, dealt, threads, dynamic):
+    """The first task of thread t's next run of `chunk` tasks: from the shared counter
+    (dynamic), or dealt statically, run t + dealt * threads (dealt: the runs this thread had
+    before; with chunk = ceil(ntask / threads), one contiguous share). >= ntask: none left."""
+    if dynamic:
+        return fetch_add(counter, slot, chunk)
+    return (t + dealt * threads) * chunk
