@@ -15,7 +15,7 @@ Conventions, as for tanks (particles.py):
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .eos import pressure_field
 from .particles import FILLS, _grid_points, cells_per_axis
@@ -76,14 +76,16 @@ def rotation_2d(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def place_body(pos, vel, pid, first_pid, offsets, x_cg, rot, v_cg, omega, normals_world,
                normals):
     """Set body particles (pid in [first_pid, first_pid + M)) to x = X + R r, v = V + w x (R r).
-    In 2D omega has one entry (about the out-of-plane axis). Also rotates the normals."""
+    In 2D omega has one entry (about the out-of-plane axis). Also rotates the normals. Every
+    particle is looked at (the body's are spread through the cell order), each on its own:
+    in parallel."""
     dim, n = pos.shape
     m = offsets.shape[1]
-    for i in range(n):
+    for i in prange(n):
         k = pid[i] - first_pid
         if k < 0 or k >= m:
             continue
@@ -110,13 +112,39 @@ def place_body(pos, vel, pid, first_pid, offsets, x_cg, rot, v_cg, omega, normal
             vel[2, i] = v_cg[2] + omega[0] * ry - omega[1] * rx
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
+def fluid_in_box(pos, kind, fluid_kind, x_cg, rot, lo, hi, mask):
+    """mask[i] = 1 where particle i is fluid and lies in the box [lo, hi] of body axes
+    (R^T (x_i - X), the body at X, R), else 0; returns how many. The tunnelling guard's first
+    pass: of the whole fluid only the few particles in a body's bounding box go on to its
+    exact, per-shape test (in numpy that test over every fluid particle took 8 % of a step
+    at 20k particles)."""
+    dim, n = pos.shape
+    count = 0
+    for i in prange(n):
+        inside = 0
+        if kind[i] == fluid_kind:
+            inside = 1
+            for a in range(dim):
+                la = 0.0
+                for b in range(dim):
+                    la += rot[b, a] * (pos[b, i] - x_cg[b])
+                if la < lo[a] or la > hi[a]:
+                    inside = 0
+        mask[i] = inside
+        count += inside
+    return count
+
+
+@njit(parallel=True, cache=True)
 def body_wrench(pos, acc, mass, pid, first_pid, m_body, x_cg, scratch):
     """Fluid force and moment about x_cg on the body: sum over its particles of m_k a_k and
     (x_k - X) x m_k a_k, added in generation order (pid), so the sum does not depend on how
-    the particles happen to be sorted. scratch: (dim, M) per-particle m_k a_k."""
+    the particles happen to be sorted (nor on the threads: each particle's share goes to its
+    own column of scratch in parallel, the sum is one thread's). scratch: (dim, M)
+    per-particle m_k a_k."""
     dim, n = pos.shape
-    for i in range(n):
+    for i in prange(n):
         k = pid[i] - first_pid
         if 0 <= k < m_body:
             for a in range(dim):

@@ -1,5 +1,6 @@
 """Measurements on a particle state: free-surface level, fluid mass."""
 import numpy as np
+from numba import njit
 
 from .kinds import FLUID
 
@@ -27,16 +28,64 @@ def free_surface_level(pos, kind, dp, exclude_lo=None, exclude_hi=None) -> float
 def surface_near(pos, kind, dp, xy, radius, exclude=None):
     """Free-surface level [m] around the horizontal position xy: the free_surface_level of the
     fluid columns within `radius`, leaving out the box `exclude` = (lo, hi) (the body's own
-    footprint: the water under a hull is not the surface a rotor sees). None if no column."""
-    fluid = kind == FLUID
-    near = fluid & (np.sqrt(((pos[:-1] - np.asarray(xy)[:, None]) ** 2).sum(0)) <= radius)
-    if exclude is not None:
-        near &= ~np.all((pos[:-1] >= np.asarray(exclude[0])[:, None]) &
-                        (pos[:-1] <= np.asarray(exclude[1])[:, None]), axis=0)
-    if not near.any():
+    footprint: the water under a hull is not the surface a rotor sees). None if no column.
+    Asked every step for a rotor: the highest particle of each column is found in one pass
+    over a dense grid of the probe's columns (the sort free_surface_level does took 8 % of a
+    step on heli-drop-calm), with the same columns, tops and median, so the same level."""
+    h = pos.shape[0] - 1
+    xy = np.ascontiguousarray(xy, np.float64).reshape(h)
+    # the probe's columns, a column wider on each side than any point within radius can reach,
+    # and no wider than the particles' own span (a probe far larger than the tank)
+    span_lo, span_hi = pos[:-1].min(axis=1), pos[:-1].max(axis=1)
+    lo = np.floor(np.maximum(xy - radius, span_lo) / dp).astype(np.int64) - 1
+    ncol = np.maximum(np.floor(np.minimum(xy + radius, span_hi) / dp).astype(np.int64) - lo + 2, 1)
+    ex_lo, ex_hi = ((np.zeros(h), np.zeros(h)) if exclude is None else
+                    (np.ascontiguousarray(v, np.float64).reshape(h) for v in exclude))
+    tops = np.full(int(np.prod(ncol)), -np.inf)
+    if _column_tops(pos, kind, FLUID, xy, float(radius), ex_lo, ex_hi, exclude is not None,
+                    float(dp), lo, ncol, tops) == 0:
         return None
-    kinds = np.where(near, FLUID, FLUID + 1).astype(kind.dtype)
-    return free_surface_level(pos, kinds, dp)
+    return float(np.median(tops[tops > -np.inf]) + 0.5 * dp)
+
+
+@njit(cache=True)
+def _column_tops(pos, kind, fluid_kind, xy, radius, ex_lo, ex_hi, exclude, dp, col_lo, ncol,
+                 tops):
+    """tops[c] = the highest fluid particle of dp-wide column c (columns col_lo + [0, ncol),
+    row-major) among those within radius of xy horizontally and outside the box [ex_lo, ex_hi]
+    if `exclude`; returns how many particles counted. The tests are free_surface_level's and
+    surface_near's, written the same way (distance as sqrt of the summed squares, column
+    floor(x / dp)), so the same particles fall in the same columns."""
+    dim, n = pos.shape
+    h = dim - 1
+    counted = 0
+    for i in range(n):
+        if kind[i] != fluid_kind:
+            continue
+        r2 = 0.0
+        for d in range(h):
+            r2 += (pos[d, i] - xy[d]) ** 2
+        if not np.sqrt(r2) <= radius:
+            continue
+        if exclude:
+            out = False
+            for d in range(h):
+                if not (ex_lo[d] <= pos[d, i] <= ex_hi[d]):
+                    out = True
+            if not out:
+                continue
+        c = 0
+        inside = True
+        for d in range(h):
+            k = np.int64(np.floor(pos[d, i] / dp)) - col_lo[d]
+            inside = inside and 0 <= k < ncol[d]  # always, by the grid's margin: a guard
+            c = c * ncol[d] + k
+        if not inside:
+            continue
+        if pos[dim - 1, i] > tops[c]:
+            tops[c] = pos[dim - 1, i]
+        counted += 1
+    return counted
 
 
 def monitors(run, tank_size, inside_body=None) -> dict:

@@ -16,7 +16,7 @@ from . import kernels
 from .eos import tait_b
 from .integrator import (EULER, LEAPFROG, VERLET, VERLET_EULER, State, corrector, count_bad,
                          predictor, pressure_pass, single_update, step_limits, time_step)
-from .bodies import body_wrench, place_body
+from .bodies import body_wrench, fluid_in_box, place_body
 from .diagnostics import surface_near
 from . import shifting, sps
 from .interaction import (P_ALPHA_K, P_INV_H, P_SPS_BLIN, P_SPS_SMAG2, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
@@ -138,6 +138,9 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         link.observe_surface(k, t, z) optional: receives that level each step
         link.deep_inside(local)       optional: mask of body-axes points (dim, M) deeper than
                                       dp/2 inside the body (the tunnelling guard)
+        link.deep_box                 optional, with deep_inside: (lo, hi) body-axes bounds
+                                      outside which it is never true; only the fluid in
+                                      them is tested (float arrays of the dimension)
     fluid_box: (lo, hi) fluid particles must stay in (the tank interior); default the domain.
     boundary_geometry: with mDBC, (normals (dim, npid), depth (npid,)) indexed by pid: wall
     normals and every boundary particle's depth below the surface (body normals come from the
@@ -520,19 +523,27 @@ def check_tunnelling(run: Run, poses=None) -> None:
     (`deep_inside`, from analytic shapes) are checked each step; mesh bodies are watched by the
     monitors at each output instead."""
     p = run.p
-    fluid = None
+    mask = None
     for ib, b in enumerate(run.bodies):
         deep_inside = getattr(b, "deep_inside", None)
         if deep_inside is None:
             continue
-        if fluid is None:
-            fluid = p.kind == FLUID
         x, rot, _, _ = poses[ib] if poses is not None else b.pose()
-        local = rot.T @ (p.pos[:, fluid] - np.asarray(x)[:, None])
+        x, rot = np.ascontiguousarray(x, np.float64), np.ascontiguousarray(rot, np.float64)
+        box = getattr(b, "deep_box", None)
+        if box is None:  # no bounds offered: every fluid particle to the link's test
+            fluid = np.flatnonzero(p.kind == FLUID)
+        else:
+            if mask is None:
+                mask = np.empty(p.n, np.uint8)
+            if fluid_in_box(p.pos, p.kind, FLUID, x, rot, box[0], box[1], mask) == 0:
+                continue
+            fluid = np.flatnonzero(mask)
+        local = rot.T @ (p.pos[:, fluid] - x[:, None])
         deep = deep_inside(local)
         if deep.any():
             k = int(np.flatnonzero(deep)[0])
-            pid = p.pid[np.flatnonzero(fluid)[k]]
+            pid = p.pid[fluid[k]]
             raise StabilityError(
                 f"step {run.step}, t = {run.t:.6g} s: {int(deep.sum())} fluid particle(s) tunnelled "
                 f"into a body, first {pid} at {np.array2string(local[:, k], precision=4)} m in body "

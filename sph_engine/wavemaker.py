@@ -39,6 +39,8 @@ class WaveMaker:
         if half_size is not None:  # the tunnelling guard: fluid deeper than dp/2 in the plate
             inner = np.asarray(half_size, float) - 0.5 * dp
             self.deep_inside = lambda local: np.all(np.abs(local) < inner[:, None], axis=0)
+            half = np.array(half_size, np.float64)
+            self.deep_box = (-half, half)  # (dp/2 wider than the test: a margin)
         self.c0 = np.asarray(centre0, float)
         self.hinge = None if hinge is None else np.asarray(hinge, float)
         self.arm = float(arm)

@@ -181,3 +181,61 @@ def test_the_guard_runs_between_the_loads_and_the_new_pose():
         solver.check, solver.place_bodies = check, place
     assert calls == ["advance", "check", "wait", "place"]
     assert np.array_equal(seen[0][0][0], before[0])  # the guard saw pose n
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fluid_in_box_is_the_body_axes_box_test(dim):
+    """The guard's first pass: fluid particles whose body-axes coordinates R^T (x - X) lie in
+    [lo, hi], against the same test in numpy, for a turned and moved body; other kinds never."""
+    from sph_engine.bodies import fluid_in_box
+    rng = np.random.default_rng(7)
+    n = 5000
+    pos = rng.uniform(-2.0, 2.0, (dim, n))
+    kind = rng.choice(np.array([FLUID, BODY, 1], np.int8), n)
+    x = rng.uniform(-0.5, 0.5, dim)
+    if dim == 2:
+        rot = rotation_2d(0.7)
+    else:
+        q = rng.normal(size=4)
+        from rigid_body.quaternion import to_matrix
+        rot = to_matrix(q / np.linalg.norm(q))
+    lo, hi = np.array([-1.0, -0.3, -0.6][:dim]), np.array([0.8, 0.5, 0.2][:dim])
+    mask = np.full(n, 7, np.uint8)
+    count = fluid_in_box(pos, kind, FLUID, x, rot, lo, hi, mask)
+    local = rot.T @ (pos - x[:, None])
+    expect = (kind == FLUID) & np.all((local >= lo[:, None]) & (local <= hi[:, None]), axis=0)
+    assert 0 < count < (kind == FLUID).sum()
+    assert count == expect.sum() and np.array_equal(mask.astype(bool), expect)
+
+
+@pytest.mark.parametrize("body", [
+    {"shape": "circle", "radius": 0.3, "center": [2.0, 2.25], "density": 500.0,
+     "pitch": 30.0},
+    {"shape": "polygon", "vertices": [[-0.4, -0.2], [0.4, -0.2], [0.0, 0.35], [-0.4, -0.2]],
+     "center": [2.0, 2.25], "density": 500.0, "pitch": -20.0},
+])
+def test_the_tunnelling_guard_names_the_same_particle_with_and_without_its_box(body):
+    """The box pass only narrows the fluid the shape's own test sees: a fluid particle pushed
+    into a turned body is caught and named the same with the bounds as with every particle
+    tested, and one in the bounding box but outside the body is not."""
+    from sph_engine.solver import StabilityError, check
+    scene = load_scene("cube-drop-2d", {"sph.dp": 0.1, "body": [body]})
+    run = build_run(scene)
+    link = run.bodies[0]
+    assert link.deep_box is not None
+    check(run)  # nothing inside at the start
+    x, rot = link.pose()[:2]
+    lo, hi = link.deep_box
+    fluid = np.flatnonzero(run.p.kind == FLUID)
+    corner = np.asarray(x) + rot @ (lo + 0.02)  # in the bounding box, outside the shape
+    assert not link.deep_inside((lo + 0.02)[:, None])[0]
+    run.p.pos[:, fluid[0]] = corner
+    check(run)
+    run.p.pos[:, fluid[1]] = np.asarray(x) + rot @ np.array([0.05, 0.0])  # inside
+    messages = []
+    for box in (link.deep_box, None):
+        link.deep_box = box
+        with pytest.raises(StabilityError, match="tunnelled into a body") as e:
+            check(run)
+        messages.append(str(e.value))
+    assert messages[0] == messages[1] and f"first {run.p.pid[fluid[1]]} " in messages[0]

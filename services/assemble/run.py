@@ -68,6 +68,8 @@ def add_bodies(scene: Scene, p: Particles, link_factory=None):
         test = cfg.shape.deep_inside_test(o.dp)
         if test is not None:  # the guard catches fluid tunnelling into the body every step
             links[-1].deep_inside = test
+            # deep inside means at least dp/2 within the bounds: a margin for the box test
+            links[-1].deep_box = tuple(np.array(v, np.float64) for v in cfg.shape.bounds)
     parts[0] = Particles(*(a[..., keep] for a in p))
     merged = concat(parts)
     return merged, links
