@@ -28,7 +28,7 @@ test-slow: install
 # (it compares compiled code with its source; it skips itself here). About 100 s of CPU.
 NOJIT_TESTS := tests/test_terms.py tests/test_kernels.py tests/test_particles.py \
 	tests/test_neighbours.py tests/test_mdbc.py tests/test_bodies.py tests/test_rigid_body.py \
-	tests/test_solver.py
+	tests/test_solver.py tests/test_diagnostics.py
 NOJIT_DESELECT := \
 	--deselect tests/test_mdbc.py::test_hydrostatic_pressure_rho0_g_h_with_mdbc_walls_within_the_gate \
 	--deselect tests/test_bodies.py::test_free_fall_z0_minus_g_t2_over_2_of_a_body_above_the_water \

@@ -102,6 +102,24 @@ def gather(src, perm, dst):
         dst[k] = src[perm[k]]
 
 
+@njit(parallel=True, cache=True)
+def gather_particles(perm, cell, pos, vel, rho, mass, kind, pid,
+                     cell_o, pos_o, vel_o, rho_o, mass_o, kind_o, pid_o):
+    """Every field of a particle to its place in the new order, in one parallel pass (seven
+    gathers one after the other were seven thread launches and seven sweeps of perm)."""
+    dim = pos.shape[0]
+    for k in prange(perm.size):
+        p = perm[k]
+        cell_o[k] = cell[p]
+        for d in range(dim):
+            pos_o[d, k] = pos[d, p]
+            vel_o[d, k] = vel[d, p]
+        rho_o[k] = rho[p]
+        mass_o[k] = mass[p]
+        kind_o[k] = kind[p]
+        pid_o[k] = pid[p]
+
+
 
 @njit(inline="always", cache=True)
 def distance2(pos, i, j):

@@ -23,8 +23,8 @@ from .interaction import (P_ALPHA_K, P_INV_H, P_SPS_BLIN, P_SPS_SMAG2, P_SUPPORT
                           make_prm)
 from .kinds import FLUID, WALL, kind_name
 from .pairs import make_pairs
-from .neighbours import (Grid, NeighbourList, cell_index, counting_sort, gather, gather_rows,
-                         make_grid, mark_fluid_cells, max_displacement)
+from .neighbours import (Grid, NeighbourList, cell_index, counting_sort, gather, gather_particles,
+                         gather_rows, make_grid, mark_fluid_cells, max_displacement)
 from .mdbc import make_boundary_density
 from .filters import make_density_filter
 from .corrections import make_kernel_correction
@@ -249,13 +249,8 @@ def sort_by_cell(run: Run) -> None:
     p, w, g = run.p, run.work, run.grid
     cell_index(p.pos, g.origin, 1.0 / g.cell, g.ncell, w.cell_tmp)
     counting_sort(w.cell_tmp, g.ncells, w.perm, w.cell_start)
-    gather(w.cell_tmp, w.perm, w.cell)
-    gather_rows(p.pos, w.perm, w.pos_h)
-    gather_rows(p.vel, w.perm, w.vel_h)
-    gather(p.rho, w.perm, w.rho_h)
-    gather(p.mass, w.perm, w.mass_tmp)
-    gather(p.kind, w.perm, w.kind_tmp)
-    gather(p.pid, w.perm, w.pid_tmp)
+    gather_particles(w.perm, w.cell_tmp, p.pos, p.vel, p.rho, p.mass, p.kind, p.pid,
+                     w.cell, w.pos_h, w.vel_h, w.rho_h, w.mass_tmp, w.kind_tmp, w.pid_tmp)
     # swap the sorted copies in: the old arrays become the scratch buffers
     run.p = Particles(pos=w.pos_h, vel=w.vel_h, rho=w.rho_h, mass=w.mass_tmp, kind=w.kind_tmp,
                       pid=w.pid_tmp)
