@@ -56,3 +56,20 @@ def test_recorder_keeps_everything_and_flushes_through_a_flood(tmp_path):
     during = [step for t, step in flushed if t < t_end]
     assert len(during) >= 2, flushed
     assert not any(r.topic.endswith("/recorder/flushed") for r in records)
+
+
+def test_a_log_the_recorder_cannot_open_is_one_line_not_a_traceback(tmp_path):
+    """A log path it cannot write: the recorder says so in one line naming the file and exits 1
+    before it declares itself alive (the launcher then names it as the service that failed)."""
+    where = transport.endpoint(transport.free_port())
+    router = zenoh.open(transport.config(listen=[where], mode="router"))
+    log = tmp_path / "missing-dir" / "run.mcap"
+    cfg = {"run_id": "rbad", "connect": where, "log": str(log), "epoch_ns": 0}
+    try:
+        r = subprocess.run([sys.executable, "-P", "-m", "services.cosim.worker", "recorder", "-"],
+                           input=json.dumps(cfg).encode(), capture_output=True, timeout=60)
+    finally:
+        router.close()
+    err = r.stderr.decode()
+    assert r.returncode == 1, err
+    assert "recorder: FileNotFoundError" in err and str(log) in err and "Traceback" not in err

@@ -119,8 +119,13 @@ def main(config: dict) -> int:
     # slows, nothing is lost).
     # Remote messages only: its own "flushed" put, delivered in the putting thread, would block
     # on a full channel that only this thread drains.
-    subs = subscribe(part)
-    log = McapLog(config["log"], config.get("metadata", {}))
+    try:
+        subs = subscribe(part)
+        log = McapLog(config["log"], config.get("metadata", {}))
+    except (OSError, TimeoutError) as e:  # before the start: the launcher names the recorder
+        print(f"recorder: {type(e).__name__}: {e}", file=sys.stderr)
+        part.close()
+        return 1
     epoch = int(config.get("epoch_ns", time.time_ns()))
     bad = []
     # after each flush: the newest step the log holds every message before, so the launcher
