@@ -8,7 +8,7 @@ from numba import njit, prange
 from sph_engine.schedule import fetch_add
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True)  # not cached: it inlines fetch_add from the engine (sph_engine/jit_cache.py)
 def _take_all(ntask, chunk, threads, counter, taken, grabs):
     for t in prange(threads):
         while True:
