@@ -34,9 +34,12 @@ def surface_near(pos, kind, dp, xy, radius, exclude=None):
     step on heli-drop-calm), with the same columns, tops and median, so the same level."""
     h = pos.shape[0] - 1
     xy = np.ascontiguousarray(xy, np.float64).reshape(h)
+    if not radius >= 0.0:  # NaN or negative: no particle is within it
+        return None
     # the probe's columns, a column wider on each side than any point within radius can reach,
-    # and no wider than the particles' own span (a probe far larger than the tank)
-    span_lo, span_hi = pos[:-1].min(axis=1), pos[:-1].max(axis=1)
+    # and no wider than the particles' own span (a probe far larger than the tank; fmin/fmax
+    # pass over a NaN particle, which no distance test keeps either)
+    span_lo, span_hi = np.fmin.reduce(pos[:-1], axis=1), np.fmax.reduce(pos[:-1], axis=1)
     lo = np.floor(np.maximum(xy - radius, span_lo) / dp).astype(np.int64) - 1
     ncol = np.maximum(np.floor(np.minimum(xy + radius, span_hi) / dp).astype(np.int64) - lo + 2, 1)
     ex_lo, ex_hi = ((np.zeros(h), np.zeros(h)) if exclude is None else

@@ -529,9 +529,13 @@ def check_tunnelling(run: Run, poses=None) -> None:
         if box is None:  # no bounds offered: every fluid particle to the link's test
             fluid = np.flatnonzero(p.kind == FLUID)
         else:
+            lo, hi = (np.ascontiguousarray(v, np.float64) for v in box)
+            if lo.shape != (p.dim,) or hi.shape != (p.dim,):
+                raise ValueError(f"body {ib}: deep_box must be two arrays of {p.dim} values, "
+                                 f"got shapes {lo.shape} and {hi.shape}")
             if mask is None:
                 mask = np.empty(p.n, np.uint8)
-            if fluid_in_box(p.pos, p.kind, FLUID, x, rot, box[0], box[1], mask) == 0:
+            if fluid_in_box(p.pos, p.kind, FLUID, x, rot, lo, hi, mask) == 0:
                 continue
             fluid = np.flatnonzero(mask)
         local = rot.T @ (p.pos[:, fluid] - x[:, None])

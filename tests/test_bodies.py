@@ -227,8 +227,9 @@ def test_the_tunnelling_guard_names_the_same_particle_with_and_without_its_box(b
     x, rot = link.pose()[:2]
     lo, hi = link.deep_box
     fluid = np.flatnonzero(run.p.kind == FLUID)
-    corner = np.asarray(x) + rot @ (lo + 0.02)  # in the bounding box, outside the shape
-    assert not link.deep_inside((lo + 0.02)[:, None])[0]
+    top_left = np.array([lo[0] + 0.02, hi[1] - 0.02])  # in the bounding box, outside the shape
+    corner = np.asarray(x) + rot @ top_left
+    assert not link.deep_inside(top_left[:, None])[0]
     run.p.pos[:, fluid[0]] = corner
     check(run)
     run.p.pos[:, fluid[1]] = np.asarray(x) + rot @ np.array([0.05, 0.0])  # inside

@@ -44,6 +44,11 @@ def test_the_level_is_the_sorted_columns_level(dim, dp):
         want = reference(pos, kind, dp, xy, radius, exclude)
         assert got == want, (xy, radius, exclude, got, want)
     assert surface_near(pos, kind, dp, np.full(h, 10.0), 0.5) is None  # no water in reach
+    assert surface_near(pos, kind, dp, np.full(h, 1.0), float("nan")) is None
+    spoilt = pos.copy()
+    spoilt[:, np.flatnonzero(kind == FLUID)[0]] = np.nan  # one lost particle, far or near
+    assert surface_near(spoilt, kind, dp, np.full(h, 1.0), 0.3) == \
+        reference(spoilt, kind, dp, np.full(h, 1.0), 0.3)
     # a level that moves with the water: raise the fluid in reach and it follows exactly
     lifted = pos.copy()
     lifted[-1] += 0.125

@@ -10,16 +10,19 @@ CALL = "import sys; sys.path.insert(0, {d!r}); {refresh}import a; print(a.f(1.0)
 
 
 def _package(tmp_path, g_body):
+    """a.py (cached f, calling g) written once: numba before 0.62 would see a rewrite of it by
+    its mtime; b.py (g) rewritten with each body."""
     pkg = tmp_path / "pkg"
-    pkg.mkdir(exist_ok=True)
-    (pkg / "a.py").write_text(textwrap.dedent("""
-        from numba import njit
-        from b import g
+    if not pkg.exists():
+        pkg.mkdir()
+        (pkg / "a.py").write_text(textwrap.dedent("""
+            from numba import njit
+            from b import g
 
-        @njit(cache=True)
-        def f(x):
-            return g(x) + 1.0
-        """))
+            @njit(cache=True)
+            def f(x):
+                return g(x) + 1.0
+            """))
     (pkg / "b.py").write_text(textwrap.dedent(f"""
         from numba import njit
 
@@ -62,3 +65,21 @@ def test_refresh_drops_only_on_a_change_and_records_the_digest(tmp_path):
     assert not refresh([pkg]) and (cache / "m.f-1.py311.nbi").exists()  # unchanged: kept
     (pkg / "m.py").write_text("x = 2\n")
     assert refresh([pkg]) and not (cache / "m.f-1.py311.nbi").exists()
+
+
+def test_refresh_follows_numba_cache_dir(tmp_path, monkeypatch):
+    """With NUMBA_CACHE_DIR numba keeps the files under it, in a directory named after the
+    sources' directory (numba's get_suitable_cache_subpath): those are renewed too."""
+    from numba.core.caching import _CacheLocator
+    from sph_engine import jit_cache
+    pkg = tmp_path / "q"
+    pkg.mkdir()
+    (pkg / "m.py").write_text("x = 1\n")
+    root = tmp_path / "numba-cache"
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(root))
+    elsewhere = root / _CacheLocator.get_suitable_cache_subpath(str(pkg / "m.py"))
+    assert (elsewhere, True) in jit_cache.cache_dirs(pkg)
+    elsewhere.mkdir(parents=True)
+    (elsewhere / "m.f-1.py311.nbi").write_bytes(b"old")
+    assert refresh([pkg]) and not (elsewhere / "m.f-1.py311.nbi").exists()
+    assert (elsewhere / STAMP).read_text().strip() == sources_digest([pkg])

@@ -98,7 +98,7 @@ def subscribe(part) -> list:
     until = time.monotonic() + READY_WAIT_S
     while echo.try_recv() is None:
         if time.monotonic() > until:
-            raise TimeoutError(f"recorder: its subscriptions did not reach the router in "
+            raise TimeoutError(f"its subscriptions did not reach the router in "
                                f"{READY_WAIT_S:g} s")
         probe.put(b"")
         time.sleep(0.005)
@@ -122,7 +122,7 @@ def main(config: dict) -> int:
     try:
         subs = subscribe(part)
         log = McapLog(config["log"], config.get("metadata", {}))
-    except (OSError, TimeoutError) as e:  # before the start: the launcher names the recorder
+    except (OSError, zenoh.ZError) as e:  # before the start: the launcher names the recorder
         print(f"recorder: {type(e).__name__}: {e}", file=sys.stderr)
         part.close()
         return 1
