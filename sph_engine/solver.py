@@ -175,6 +175,15 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
         surface_normal=np.zeros((dim, n if opts.shifting != "none" else 0)))
     if bool(bodies) != (opts.body_boundary != "none"):
         raise ValueError(f"{len(bodies)} bodies but body_boundary = {opts.body_boundary!r}")
+    for ib, b in enumerate(bodies):
+        # each body particle found by its pid (placement, wrench: one column of a per-body
+        # array per pid, written in parallel): every pid of the body's range exactly once
+        g = b.geometry
+        mine = p.pid[(p.pid >= g.first_pid) & (p.pid < g.first_pid + g.n)]
+        if mine.size != g.n or np.unique(mine).size != g.n:
+            raise ValueError(f"body {ib}: its {g.n} particles need the pids {g.first_pid} to "
+                             f"{g.first_pid + g.n - 1} once each; found {mine.size} particles "
+                             f"with {np.unique(mine).size} distinct pids in that range")
     visc = opts.viscosity_coefficient
     prm = make_prm(opts.h, kernels.normalisation(kid, dim, opts.h), support, opts.c0,
                    opts.rho0, opts.gamma, visc, opts.delta, opts.xsph, opts.gravity, opts.dp,

@@ -240,3 +240,34 @@ def test_the_tunnelling_guard_names_the_same_particle_with_and_without_its_box(b
             check(run)
         messages.append(str(e.value))
     assert messages[0] == messages[1] and f"first {run.p.pid[fluid[1]]} " in messages[0]
+
+
+def test_a_body_whose_pids_repeat_or_miss_is_refused():
+    """Placement and wrench find a body's particles by pid: a Particles set where one of the
+    body's pids is missing or repeated is refused by prepare, naming the body and the range."""
+    dp = 0.05
+    pts, vol = fluid_block([0.0, 0.0], [1.0, 0.6], dp)
+    offs, nrm = box_surface([0.3, 0.3], dp, 1)
+    c = np.array([0.5, 0.9])
+    nf, nb = pts.shape[1], offs.shape[1]
+
+    class Still:
+        geometry = BodyParticles(offs, nrm, nf)
+
+        def pose(self):
+            return c, np.eye(2), np.zeros(2), np.zeros(1)
+
+        def advance(self, wrench, dt, t):
+            pass
+
+    o = SPHOptions(dim=2, dp=dp, c0=20.0, gravity=(0.0, -9.81), body_boundary="dbc",
+                   still_water_level=0.6, water_depth=0.6)
+    for pid in (np.r_[np.arange(nf + nb - 1), nf],             # the body's first pid twice
+                np.r_[np.arange(nf + nb - 1), nf + nb + 5]):   # its last one missing
+        p = Particles(pos=np.ascontiguousarray(np.hstack([pts, offs + c[:, None]])),
+                      vel=np.zeros((2, nf + nb)), rho=np.full(nf + nb, 1000.0),
+                      mass=np.full(nf + nb, 1000.0 * vol),
+                      kind=np.r_[np.zeros(nf, np.int8), np.full(nb, BODY, np.int8)],
+                      pid=pid.astype(np.int32))
+        with pytest.raises(ValueError, match=f"body 0: its {nb} particles need the pids {nf} to"):
+            prepare(p, o, [-2, -2], [3, 3], bodies=[Still()])
