@@ -88,6 +88,19 @@ def test_monaghan_kos_1999_repulsive_force_hand_values():
     assert terms.repulsive_epsilon(-2.0, 1.0, -0.3, c0) == pytest.approx(1.0 + 20 * 0.3 / c0)
 
 
+class StillBody:
+    """A 2D body link that stays at centre c, unturned, whatever the loads."""
+
+    def __init__(self, offsets, normals, first_pid, c):
+        self.geometry, self.c = BodyParticles(offsets, normals, first_pid), c
+
+    def pose(self):
+        return self.c, np.eye(2), np.zeros(2), np.zeros(1)
+
+    def advance(self, wrench, dt, t):
+        pass
+
+
 @pytest.mark.parametrize("bc", ["dbc", "repulsive"])
 def test_newton_third_law_fluid_and_body_forces_are_equal_and_opposite(bc):
     """No walls, no gravity: the body particles' forces cancel the fluid's reaction exactly."""
@@ -104,18 +117,9 @@ def test_newton_third_law_fluid_and_body_forces_are_equal_and_opposite(bc):
                   rho=1000.0 * (1 + 0.01 * rng.random(nf + nb)), mass=np.full(nf + nb, 1000.0 * vol),
                   kind=kind, pid=np.arange(nf + nb, dtype=np.int32))
 
-    class Still:
-        geometry = BodyParticles(offs, nrm, nf)
-
-        def pose(self):
-            return c, np.eye(2), np.zeros(2), np.zeros(1)
-
-        def advance(self, wrench, dt, t):
-            pass
-
     o = SPHOptions(dim=2, dp=dp, c0=20.0, gravity=(0.0, 0.0), body_boundary=bc,
                    still_water_level=0.6, water_depth=0.6)
-    run = prepare(p, o, [-2, -2], [3, 3], bodies=[Still()])
+    run = prepare(p, o, [-2, -2], [3, 3], bodies=[StillBody(offs, nrm, nf, c)])
     sort_by_cell(run)
     forces(run, run.p.pos, run.p.vel, run.p.rho)
     fluid = run.p.kind == FLUID
@@ -251,15 +255,6 @@ def test_a_body_whose_pids_repeat_or_miss_is_refused():
     c = np.array([0.5, 0.9])
     nf, nb = pts.shape[1], offs.shape[1]
 
-    class Still:
-        geometry = BodyParticles(offs, nrm, nf)
-
-        def pose(self):
-            return c, np.eye(2), np.zeros(2), np.zeros(1)
-
-        def advance(self, wrench, dt, t):
-            pass
-
     o = SPHOptions(dim=2, dp=dp, c0=20.0, gravity=(0.0, -9.81), body_boundary="dbc",
                    still_water_level=0.6, water_depth=0.6)
     for pid in (np.r_[np.arange(nf + nb - 1), nf],             # the body's first pid twice
@@ -270,4 +265,4 @@ def test_a_body_whose_pids_repeat_or_miss_is_refused():
                       kind=np.r_[np.zeros(nf, np.int8), np.full(nb, BODY, np.int8)],
                       pid=pid.astype(np.int32))
         with pytest.raises(ValueError, match=f"body 0: its {nb} particles need the pids {nf} to"):
-            prepare(p, o, [-2, -2], [3, 3], bodies=[Still()])
+            prepare(p, o, [-2, -2], [3, 3], bodies=[StillBody(offs, nrm, nf, c)])
