@@ -6,8 +6,8 @@ kernels, neighbour helpers and the schedule from other files, so after a change 
 pull, an edit) they would go on running the old machine code: seen in this checkout as 46
 fluid velocities one ulp off after 150 steps, from a cache older than an edit elsewhere. So
 each cache directory of the packages keeps a digest of their sources beside numba's files;
-where it differs, every cached function there is dropped and compiles afresh, once (a minute
-or two).
+where it differs, every cached function there is dropped and compiles afresh, once (the
+default scene: ~25 s more on its first run).
 
 The cache directories are where numba puts them (numba/core/caching.py): `__pycache__` beside
 the sources, or under NUMBA_CACHE_DIR when that is set, or under the user's cache directory
