@@ -184,6 +184,10 @@ def prepare(p: Particles, opts: SPHOptions, lo, hi, bodies=(), fluid_box=None,
             raise ValueError(f"body {ib}: its {g.n} particles need the pids {g.first_pid} to "
                              f"{g.first_pid + g.n - 1} once each; found {mine.size} particles "
                              f"with {np.unique(mine).size} distinct pids in that range")
+        box = getattr(b, "deep_box", None)  # the tunnelling guard's bounds (check_tunnelling)
+        if box is not None and [np.shape(v) for v in box] != [(dim,), (dim,)]:
+            raise ValueError(f"body {ib}: deep_box must be two arrays (lo, hi) of {dim} values, "
+                             f"got {[np.shape(v) for v in box]}")
     visc = opts.viscosity_coefficient
     prm = make_prm(opts.h, kernels.normalisation(kid, dim, opts.h), support, opts.c0,
                    opts.rho0, opts.gamma, visc, opts.delta, opts.xsph, opts.gravity, opts.dp,
@@ -538,10 +542,7 @@ def check_tunnelling(run: Run, poses=None) -> None:
         if box is None:  # no bounds offered: every fluid particle to the link's test
             fluid = np.flatnonzero(p.kind == FLUID)
         else:
-            lo, hi = (np.ascontiguousarray(v, np.float64) for v in box)
-            if lo.shape != (p.dim,) or hi.shape != (p.dim,):
-                raise ValueError(f"body {ib}: deep_box must be two arrays of {p.dim} values, "
-                                 f"got shapes {lo.shape} and {hi.shape}")
+            lo, hi = (np.ascontiguousarray(v, np.float64) for v in box)  # (checked in prepare)
             if mask is None:
                 mask = np.empty(p.n, np.uint8)
             if fluid_in_box(p.pos, p.kind, FLUID, x, rot, lo, hi, mask) == 0:
