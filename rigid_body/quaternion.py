@@ -16,15 +16,18 @@ def multiply(a, b):
     return out
 
 
-@njit(cache=True)
-def to_matrix(q):
-    """Rotation matrix R with x_world = R x_body."""
+def matrix(q):
+    """Rotation matrix R with x_world = R x_body (plain numpy, for setup code; `to_matrix` is
+    this compiled)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     r = np.empty((3, 3))
     r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
     r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
     r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
     return r
+
+
+to_matrix = njit(cache=True)(matrix)
 
 
 def from_matrix(r):

@@ -75,8 +75,10 @@ def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
 
 def pitch_rotation(deg: float, dim: int) -> np.ndarray:
     """The (dim, dim) rotation of that pitch (2D: the (x, z) block)."""
-    from scipy.spatial.transform import Rotation
-    r = Rotation.from_quat(pitch_quaternion(deg, dim), scalar_first=True).as_matrix()
+    # numpy, not scipy's Rotation: scipy.spatial takes 0.5 s to import, in every process
+    # that reads a scene with a body
+    from rigid_body.quaternion import matrix
+    r = matrix(pitch_quaternion(deg, dim))
     return r if dim == 3 else np.ascontiguousarray(r[np.ix_([0, 2], [0, 2])])
 
 

@@ -411,3 +411,18 @@ def test_a_thin_wedge_keeps_its_wall_thickness_where_rings_collapse():
     d, _ = w.surface(pts)
     assert d.max() < 0 and d.min() >= -layers * dp - 1e-9
     assert (-d > 3 * dp).sum() > 20  # the fourth layer's depth is filled
+
+
+@pytest.mark.parametrize("deg", [0.0, 7.5, -12.5, 30.0, 90.0, 179.0])
+def test_pitch_rotation_is_scipys_rotation_about_y(deg):
+    """The start pitch's matrix (numpy, from the quaternion): in 3D a rotation of +deg about
+    +y, in 2D the (x, z) block of that by -deg (rigid_body.quaternion.pitch_quaternion's
+    convention), against scipy's Rotation as the independent reference."""
+    from scipy.spatial.transform import Rotation
+
+    from sph_engine.shapes import pitch_rotation
+    r3 = Rotation.from_euler("y", deg, degrees=True).as_matrix()
+    assert np.allclose(pitch_rotation(deg, 3), r3, rtol=0, atol=1e-15)
+    r2 = Rotation.from_euler("y", -deg, degrees=True).as_matrix()[np.ix_([0, 2], [0, 2])]
+    assert np.allclose(pitch_rotation(deg, 2), r2, rtol=0, atol=1e-15)
+    assert pitch_rotation(deg, 2).shape == (2, 2)
