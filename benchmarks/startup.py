@@ -1,13 +1,15 @@
-"""The fixed cost of a run over the stack: where the seconds go between `ditch run` and its
-summary when there is almost nothing to step (the part every run, every test of the stack and
-every point of a parameter study pays once).
+"""The fixed cost of a run over the stack: where the seconds go in `launcher.launch` when there
+is almost nothing to step (the part every run, every test of the stack and every point of a
+parameter study pays once). In this process, with its imports warm: a fresh `ditch run` also
+pays its interpreter's start and imports (~1 s), which this does not show.
 
     python benchmarks/startup.py                                  # cube-drop-2d, 3 steps, 5 runs
     python benchmarks/startup.py --scene heli-drop-calm --end 0.0005 --runs 3
 
-Each run is `launcher.launch` in this process with the launcher's phases timed (scene read,
-router opened, services up and announced, stepping, stop and log closed); numba's cache is
-warmed by one run first, not counted. Prints the median of each phase over the runs.
+Each run is `launcher.launch` with the launcher's phases timed (scene read, services up and
+announced, stepping, stop and log closed; the rest: the router opened, the run's folder and
+credentials, the processes spawned, the log checked); numba's cache is warmed by one run first,
+not counted. Prints the median of each phase over the runs.
 """
 import argparse
 import functools

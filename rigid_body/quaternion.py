@@ -1,6 +1,6 @@
 """Unit quaternions q = (w, x, y, z) for attitude: body-to-world rotation. The per-step
-operations are numba (the integrator calls them); conversions done once use
-scipy.spatial.transform."""
+operations are numba (the integrator calls them); `matrix` is also plain numpy for set-up
+code, and `from_matrix`, done once per body, uses scipy.spatial.transform."""
 import numpy as np
 from numba import njit
 

@@ -75,8 +75,8 @@ def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
 
 def pitch_rotation(deg: float, dim: int) -> np.ndarray:
     """The (dim, dim) rotation of that pitch (2D: the (x, z) block)."""
-    # numpy, not scipy's Rotation: scipy.spatial takes 0.5 s to import, in every process
-    # that reads a scene with a body
+    # numpy, not scipy's Rotation: scipy.spatial takes 0.5 s to import, and the launcher
+    # reads every scene first (a body's own set-up still imports it: quaternion.from_matrix)
     from rigid_body.quaternion import matrix
     r = matrix(pitch_quaternion(deg, dim))
     return r if dim == 3 else np.ascontiguousarray(r[np.ix_([0, 2], [0, 2])])

@@ -246,16 +246,18 @@ def test_services_can_use_a_zenoh_router(tmp_path):
     assert [m.step for _, _, m in topic(log, "/body/state")] == list(range(res.progress["steps"] + 1))
 
 
-def test_every_session_scouts_nothing_and_waits_for_no_scouting():
+def test_every_session_scouts_nothing_and_a_router_waits_for_no_scouting():
     """Loopback only, explicit endpoints: multicast and gossip scouting off in every mode, and
-    Zenoh's scouting delay 0 (its default, 500 ms, made every router's open, so every run's
-    start, half a second longer: benchmarks/startup.py)."""
+    the launcher's router with Zenoh's scouting delay 0 (its default, 500 ms, made every
+    router's open, so every run's start, half a second longer: benchmarks/startup.py). A peer
+    keeps the default: its open waits up to that long for its connect endpoints."""
     from services.cosim import transport
     for mode in ("router", "peer", "client"):
         c = transport.config(listen=["tcp/127.0.0.1:1"], mode=mode)
         assert json.loads(c.get_json("scouting/multicast/enabled")) is False, mode
         assert json.loads(c.get_json("scouting/gossip/enabled")) is False, mode
-        assert json.loads(c.get_json("scouting/delay")) == 0, mode
-    c = transport.config(router="tcp/127.0.0.1:2")
+    delay = {mode: json.loads(transport.config(listen=["tcp/127.0.0.1:1"], mode=mode)
+                              .get_json("scouting/delay")) for mode in ("router", "peer")}
+    assert delay == {"router": 0, "peer": None}
+    c = transport.config(router="tcp/127.0.0.1:2")  # joining a user's router: a client
     assert json.loads(c.get_json("mode")) == "client"
-    assert json.loads(c.get_json("scouting/delay")) == 0

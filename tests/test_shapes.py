@@ -426,3 +426,17 @@ def test_pitch_rotation_is_scipys_rotation_about_y(deg):
     r2 = Rotation.from_euler("y", -deg, degrees=True).as_matrix()[np.ix_([0, 2], [0, 2])]
     assert np.allclose(pitch_rotation(deg, 2), r2, rtol=0, atol=1e-15)
     assert pitch_rotation(deg, 2).shape == (2, 2)
+
+
+def test_reading_a_scene_with_a_body_does_not_import_scipy_spatial():
+    """The launcher reads every scene before a service starts; scipy.spatial costs 0.5 s to
+    import (a fresh interpreter, so nothing else has loaded it)."""
+    import subprocess
+    import sys
+    code = ("import sys; from services.scene import load_scene; "
+            "load_scene('cube-drop-2d', {'sph.dp': 0.05}); "
+            "print(sorted(m for m in sys.modules if m.startswith('scipy.spatial')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=str(__import__("pathlib").Path(__file__).resolve().parent.parent))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout

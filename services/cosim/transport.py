@@ -37,9 +37,11 @@ def config(listen=(), connect=(), router: str = "", mode: str = "peer",
     c.insert_json5("mode", json.dumps("client" if router else mode))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
-    # no scouting to wait for (multicast and gossip are off): without this a router's open
-    # sleeps Zenoh's default scouting delay, 0.5 s of every run's start
-    c.insert_json5("scouting/delay", "0")
+    if mode == "router" and not router:
+        # no scouting to wait for (multicast and gossip are off): without this a router's open
+        # sleeps Zenoh's default scouting delay, 0.5 s of every run's start. (A peer's open
+        # waits up to that delay for its connect endpoints: kept; a client ignores it.)
+        c.insert_json5("scouting/delay", "0")
     c.insert_json5("listen/endpoints", json.dumps(list(listen)))
     c.insert_json5("connect/endpoints", json.dumps([router] if router else list(connect)))
     c.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
