@@ -21,16 +21,18 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-# the launcher's steps, in the order a run takes them (services/cosim/launcher.py)
+# the launcher's steps, in the order a run takes them (services/cosim/launcher.py): the
+# function's name, and "Stack." for a method of the launcher's Stack
 PHASES = (("load_scene", "scene read"), ("wait_for_services", "services up"),
-          ("supervise", "stepping"), ("stop_all", "stop, log closed"))
+          ("supervise", "stepping"), ("Stack.stop_all", "stop, log closed"))
 
 
 def timed_launch(launcher, scene: str, overrides: dict, out: str) -> dict:
     """One run; seconds per phase, and "total"."""
     spent = {}
-    saved = {name: getattr(launcher, name) for name, _ in PHASES if name != "stop_all"}
-    stop_all = launcher.Stack.stop_all
+    owners = {name: (launcher.Stack if name.startswith("Stack.") else launcher,
+                     name.split(".")[-1]) for name, _ in PHASES}
+    saved = {name: getattr(*owners[name]) for name, _ in PHASES}
 
     def clock(name, f):
         @functools.wraps(f)
@@ -43,8 +45,7 @@ def timed_launch(launcher, scene: str, overrides: dict, out: str) -> dict:
         return g
 
     for name, f in saved.items():
-        setattr(launcher, name, clock(name, f))
-    launcher.Stack.stop_all = clock("stop_all", stop_all)
+        setattr(*owners[name], clock(name, f))
     try:
         t0 = time.perf_counter()
         result = launcher.launch(scene, overrides, out_dir=out, quiet=True)
@@ -53,8 +54,7 @@ def timed_launch(launcher, scene: str, overrides: dict, out: str) -> dict:
         spent["rest"] = spent["total"] - sum(spent.get(name, 0.0) for name, _ in PHASES)
     finally:
         for name, f in saved.items():
-            setattr(launcher, name, f)
-        launcher.Stack.stop_all = stop_all
+            setattr(*owners[name], f)
     if not result.ok:
         raise SystemExit(f"the run failed: {result.failed}: {result.message}")
     return spent

@@ -433,10 +433,11 @@ def test_reading_a_scene_with_a_body_does_not_import_scipy_spatial():
     import (a fresh interpreter, so nothing else has loaded it)."""
     import subprocess
     import sys
+    from pathlib import Path
     code = ("import sys; from services.scene import load_scene; "
             "load_scene('cube-drop-2d', {'sph.dp': 0.05}); "
             "print(sorted(m for m in sys.modules if m.startswith('scipy.spatial')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                         cwd=str(__import__("pathlib").Path(__file__).resolve().parent.parent))
+                         cwd=str(Path(__file__).resolve().parent.parent))
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]", out.stdout
