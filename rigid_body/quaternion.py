@@ -1,6 +1,6 @@
 """Unit quaternions q = (w, x, y, z) for attitude: body-to-world rotation. The per-step
-operations are numba (the integrator calls them); `matrix` is also plain numpy for set-up
-code, and `from_matrix`, done once per body, uses scipy.spatial.transform."""
+operations are numba (the integrator calls them); `matrix` and `from_matrix` are also plain
+numpy for set-up code (no scipy.spatial: 0.3-0.5 s of every service's start to import)."""
 import numpy as np
 from numba import njit
 
@@ -31,10 +31,23 @@ to_matrix = njit(cache=True)(matrix)
 
 
 def from_matrix(r):
-    """Quaternion (w, x, y, z), w >= 0, of a proper rotation matrix (scipy's, stable for any
-    angle). Outside numba: used when a body is made, not per step."""
-    from scipy.spatial.transform import Rotation
-    q = Rotation.from_matrix(np.asarray(r, float)).as_quat(scalar_first=True)
+    """Quaternion (w, x, y, z), w >= 0, of a proper rotation matrix, stable for any angle:
+    from the largest of the trace and the diagonal (Shepperd 1978, J. Guidance Control 1(3);
+    the choice scipy's Rotation.from_matrix makes), normalised. Outside numba: used when a
+    body is made, not per step."""
+    m = np.asarray(r, float)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    big = int(np.argmax([m[0, 0], m[1, 1], m[2, 2], tr]))
+    q = np.empty(4)
+    if big == 3:
+        q[:] = (1.0 + tr, m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1])
+    else:
+        i, j, k = big, (big + 1) % 3, (big + 2) % 3
+        q[0] = m[k, j] - m[j, k]
+        q[1 + i] = 1.0 - tr + 2.0 * m[i, i]
+        q[1 + j] = m[j, i] + m[i, j]
+        q[1 + k] = m[k, i] + m[i, k]
+    q /= np.linalg.norm(q)
     return q if q[0] >= 0 else -q
 
 

@@ -11,8 +11,6 @@ functions of floats: no numpy, no state, cheap enough to run each coupling step.
 """
 import math
 
-from scipy.optimize import brentq
-
 
 def thrust_coefficient(theta0, twist, mu, lam, sigma, lift_slope):
     """C_T = (sigma a / 2) [theta0 (1/3 + mu^2/2) + twist (1 + mu^2) / 4 - lambda / 2]: blade
@@ -82,6 +80,9 @@ def _root(f, lam_c, span, windmill):
     """A root of f: on the flow-down branch (lambda > 0) where f changes sign there and the
     windmill branch is not asked for, else the one nearest lambda_c below zero (the windmill
     state's: its slipstream slowed, not reversed). f(lambda) -> +inf as lambda grows."""
+    # imported here: scipy.optimize brings scipy.spatial and more, ~0.4 s of the start of
+    # every process that reads a scene with a rotor, most of which never solve an inflow
+    from scipy.optimize import brentq
     if not windmill and f(1e-12) < 0.0:
         hi = max(lam_c, 0.0) + span
         while f(hi) <= 0.0:

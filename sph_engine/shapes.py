@@ -75,8 +75,8 @@ def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
 
 def pitch_rotation(deg: float, dim: int) -> np.ndarray:
     """The (dim, dim) rotation of that pitch (2D: the (x, z) block)."""
-    # numpy, not scipy's Rotation: scipy.spatial takes 0.5 s to import, and the launcher
-    # reads every scene first (a body's own set-up still imports it: quaternion.from_matrix)
+    # numpy, not scipy's Rotation: scipy.spatial takes 0.5 s to import, and every process of
+    # a run reads the scene
     from rigid_body.quaternion import matrix
     r = matrix(pitch_quaternion(deg, dim))
     return r if dim == 3 else np.ascontiguousarray(r[np.ix_([0, 2], [0, 2])])
@@ -160,6 +160,10 @@ class Shape:
 
     def surface(self, pts):
         raise NotImplementedError
+
+    def distance(self, pts) -> np.ndarray:
+        """Unsigned distance of points (dim, n), body axes, to the surface [m]."""
+        return np.abs(self.surface(np.asarray(pts, float))[0])
 
     def inside(self, pts, depth: float = 0.0):
         """Points more than `depth` inside; the signed distance only for points within the
@@ -323,24 +327,45 @@ class Mesh(Shape):
             "repair": ("flag", False, "let trimesh fill holes that are not flat")}
 
     def __init__(self, dim, file, units="m", cg=(), repair=False):
-        from .mesh_particles import MeshError, load_mesh
-        try:
-            mesh, self.repaired = load_mesh(file, units, repair=repair)
+        from .mesh_cache import checked_mesh
+        from .mesh_particles import MeshError
+        try:  # the check from the mesh cache when it holds this file's: no trimesh to import
+            self.checked, mesh = checked_mesh(file, units, repair=repair)
         except MeshError as e:
             raise ShapeError("file", str(e)) from None
+        self.repaired = self.checked.repaired
         super().__init__(dim, file=str(file), units=units, cg=tuple(cg), repair=bool(repair))
-        self._origin = np.asarray(cg, float) if cg else np.asarray(mesh.center_mass, float)
-        mesh.apply_translation(-self._origin)
-        self.mesh = mesh  # body axes: CG at the origin
+        self._origin = np.asarray(cg, float) if cg else self.checked.center_mass.copy()
+        if mesh is not None:
+            mesh.apply_translation(-self._origin)
+        self._mesh = mesh
+
+    @property
+    def mesh(self):
+        """The trimesh.Trimesh in body axes (CG at the origin), built when first asked for."""
+        if self._mesh is None:
+            from .mesh_cache import to_trimesh
+            self._mesh = to_trimesh(self.checked, -self._origin)
+        return self._mesh
 
     origin = property(lambda self: self._origin.copy())
-    bounds = property(lambda self: (self.mesh.bounds[0], self.mesh.bounds[1]))
-    volume = property(lambda self: float(self.mesh.volume))
+    vertices = property(lambda self: self.checked.vertices - self._origin)  # body axes
+    faces = property(lambda self: self.checked.faces)
+    volume = property(lambda self: self.checked.volume)
+
+    @property
+    def bounds(self):
+        v = self.checked.vertices[self.checked.faces.ravel()] - self._origin
+        return v.min(axis=0), v.max(axis=0)
 
     def surface(self, pts):
         from .mesh_particles import signed_distance
         d, _, tri = signed_distance(self.mesh, np.asarray(pts, float).T)
         return d, np.ascontiguousarray(self.mesh.face_normals[tri].T)
+
+    def distance(self, pts):
+        from .mesh_cache import distance  # numpy: no trimesh for the scene's probe checks
+        return distance(np.asarray(pts, float).reshape(3, -1), self.vertices, self.faces)
 
     def inside(self, pts, depth=0.0):
         from .mesh_particles import inside_mesh
@@ -365,9 +390,11 @@ class Mesh(Shape):
         return np.ascontiguousarray(rot.T @ (pts - c)), np.ascontiguousarray(rot.T @ nrm)
 
     def uniform_inertia(self, mass):
-        import rigid_body
-        return rigid_body.from_mesh(self.mesh, mass=mass, cg=np.zeros(3),
-                                    name=self.values["file"]).inertia
+        # the uniform solid's tensor about its centre of mass, moved to the CG (the origin) by
+        # the parallel-axis theorem (rigid_body.from_mesh, from the check's numbers)
+        m = self.checked
+        d = self._origin - m.center_mass
+        return m.moment_inertia * (mass / m.volume) + mass * (d @ d * np.eye(3) - np.outer(d, d))
 
 
 # --- sections and extrusions: polygons, wedges, cylinders, prisms ---------------------------

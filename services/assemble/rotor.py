@@ -148,9 +148,9 @@ class Flight:
 def contact_points(shape) -> np.ndarray:
     """(3, M) body-axis points whose lowest decides the fuselage's contact with the water: a
     mesh's vertices, else its bounding box's corners (2D shapes on the y = 0 plane)."""
-    mesh = getattr(shape, "mesh", None)
-    if mesh is not None:
-        return np.asarray(mesh.vertices, float).T
+    vertices = getattr(shape, "vertices", None)  # a mesh's (numpy: no trimesh to import)
+    if vertices is not None:
+        return np.asarray(vertices, float).T
     c = shape.corners()
     return c if c.shape[0] == 3 else np.stack([c[0], np.zeros(c.shape[1]), c[1]])
 

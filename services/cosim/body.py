@@ -57,11 +57,11 @@ def scene_message(shape, dim: int, name: str = "body"):
     if kind == "stl":
         tri = e.triangles.add()
         _identity(tri.pose)
-        for x, y, z in np.asarray(shape.mesh.vertices, float):
+        for x, y, z in np.asarray(shape.vertices, float):
             tri.points.add(x=float(x), y=float(y), z=float(z))
-        tri.indices.extend(int(i) for i in np.asarray(shape.mesh.faces).ravel())
+        tri.indices.extend(int(i) for i in np.asarray(shape.faces).ravel())
         tri.color.r, tri.color.g, tri.color.b, tri.color.a = SHAPE_COLOR
-        drawn = f"triangles ({len(shape.mesh.faces)})"
+        drawn = f"triangles ({len(shape.faces)})"
     elif hasattr(shape, "surface_mesh"):  # polygons, wedges, cylinders, prisms: their mesh
         verts, faces = shape.surface_mesh(DEPTH_2D)
         tri = e.triangles.add()

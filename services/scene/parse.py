@@ -301,7 +301,7 @@ def _parse_probes(src, table, scene: Scene) -> Probes:
         else:
             shape = scene.bodies[k].shape
             local = np.asarray(pos, float) - shape.origin
-            d = float(shape.surface(local[:, None])[0][0])
+            d = float(shape.distance(local[:, None])[0])
             tol = 0.05 * max(shape.extents)
             if abs(d) > tol:
                 raise _err(src, f"{path}.position", f"{abs(d):.4g} m from the surface of body "
