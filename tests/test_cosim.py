@@ -6,6 +6,7 @@ import re
 import signal
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -60,6 +61,15 @@ def test_end_to_end_every_step_once_in_order(tmp_path, monkeypatch, low):
     assert "floating-cube-2d" in meta["scene"]
     assert topic(log, "/sph/particles")  # Foxglove PointCloud frames
     assert all(k.startswith(f"ditch/{res.run_id}/") for k in log)
+    # after the stop the recorder waited for each service's last message on both of its
+    # sessions, not its whole grace; over one ordinary session it waits the grace out
+    assert ended(res) == ("byes" if low == "1" else "grace")
+
+
+def ended(res) -> str:
+    """How the recorder's drain after the stop ended (its last log line but one)."""
+    text = (Path(res.log).parent / "recorder.log").read_text()
+    return re.search(r'"ended": "([a-z ]+)"', text).group(1)
 
 
 @pytest.mark.parametrize("method, integrator", [("dbc", "symplectic"), ("mdbc", "symplectic"),
@@ -97,6 +107,7 @@ def test_rotor_runs_only_when_the_scene_has_one(tmp_path):
     assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-9)
     log, _ = read_log(res.log)
     assert all(m.source == "rotor" for _, _, m in topic(log, "/rotor/loads"))
+    assert ended(res) == "byes"  # the rotor's too
     # where a step's time goes: each process's CPU per step, in the summary
     cpu = [line for line in res.message.splitlines() if line.startswith("cpu/step")]
     assert len(cpu) == 1, res.message

@@ -154,3 +154,40 @@ def test_the_largest_accelerometer_message_bounds_every_one():
     assert keys.lowlatency_topics(SimpleNamespace(bodies=[])) == keys.LOWLATENCY_TOPICS
     assert keys.largest_accelerometers(["cg", "cockpit", "tail"]) <= transport.LOWLATENCY_MAX_BYTES
     assert keys.largest_accelerometers([f"a{i}" for i in range(2000)]) > transport.LOWLATENCY_MAX_BYTES
+
+
+def test_a_services_bye_comes_after_everything_it_sent_on_that_session():
+    """What the recorder's early end after the stop rests on (keys.BYE): each link of the
+    launcher's router carries its messages in order, so a service's bye on its ordinary session
+    reaches the recorder's ordinary session after the particle frames it sent before it, and its
+    low-latency bye its low-latency one after its step messages (the arrival order, as the
+    recorder's session hears them; its FIFO channels keep it)."""
+    where = transport.endpoint(transport.free_port())
+    router = zenoh.open(transport.config(listen=[where], mode="router", lowlatency=True))
+    rec = Participant({"run_id": "r", "component": "recorder", "connect": where, "lowlatency": True})
+    sph = Participant({"run_id": "r", "component": "sph", "connect": where, "lowlatency": True})
+    rec._scene = sph._scene = SimpleNamespace(bodies=[])
+    heard = {"low": [], "ordinary": []}
+    subs = [rec.session.declare_subscriber(k, lambda s: heard["low"].append(str(s.key_expr)))
+            for k in (keys.key("r", "sph", "loads"), keys.key("r", "*", keys.BYE_LOW))]
+    subs += [rec.bulk.declare_subscriber(k, lambda s: heard["ordinary"].append(str(s.key_expr)))
+             for k in (keys.key("r", "sph", "particles"), keys.key("r", "*", keys.BYE))]
+    try:
+        frames, loads = sph.bulk_publisher("particles"), sph.publisher("loads")
+        time.sleep(0.3)
+        n = 12
+        for _ in range(n):
+            frames.put(b"f" * BIG)
+            loads.put(b"l" * 100)
+        sph.say_bye()
+        until = time.monotonic() + 20.0
+        while sum(len(v) for v in heard.values()) < 2 * n + 2 and time.monotonic() < until:
+            time.sleep(0.01)
+        assert heard["ordinary"] == ["ditch/r/sph/particles"] * n + ["ditch/r/sph/bye"]
+        assert heard["low"] == ["ditch/r/sph/loads"] * n + ["ditch/r/sph/bye_low"]
+    finally:
+        for sub in subs:
+            sub.undeclare()
+        for p in (sph, rec):
+            p.close()
+        router.close()

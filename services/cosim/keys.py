@@ -65,6 +65,14 @@ def lowlatency_topics(scene) -> frozenset:
     return LOWLATENCY_TOPICS
 
 
+# A service's last message on each of its sessions, when it closes (not recorded): "bye" on the
+# ordinary session, "bye_low" beside it on the low-latency one. Each link of the launcher's
+# router carries its messages in order (one lane: its QoS is off), so once the recorder has a
+# service's bye from each session it has everything that service sent, and need not wait out
+# its grace for messages in flight (services/cosim/recorder.py).
+BYE, BYE_LOW = "bye", "bye_low"
+
+
 def recorded_topics():
     """Every (component, topic) the recorder writes."""
     return (set(TOPICS) | set(FOXGLOVE_TOPICS)) - {("recorder", "flushed")}

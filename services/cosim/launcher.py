@@ -661,7 +661,9 @@ def launch(scene_name: str, overrides=None, out_dir: str = "out", deadline_s: fl
     if certs:  # each service's own key and certificate go with its password, through stdin
         creds = {c: dict(v, tls=auth.tls_client(certs["ca"], *certs[c])) if c in certs else v
                  for c, v in creds.items()}
-    stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": meta}, control, creds)
+    stack = Stack(run_dir, comps, base, {"log": str(log), "metadata": meta,
+                                         "services": [c for c in comps if c != "recorder"]},
+                  control, creds)
     saving = [c for c in comps if c != "recorder"]
     committed = [None if resume is None else resume.step]
 

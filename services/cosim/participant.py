@@ -18,6 +18,7 @@ from . import keys, transport
 
 WAKE = b"wake"       # the attachment of the watchdog's own message to a waiting inbox
 WATCH_EVERY_S = 0.2  # how often the watchdog looks at the waiting inboxes
+BYE_MATCH_S = 0.5    # how long a closing service waits for its byes' subscriber (the recorder)
 MATCH_WAIT_S = 5.0   # how long a first put on the ordinary session waits for a subscriber
 
 
@@ -144,6 +145,31 @@ class Participant:
         self._token = None
         self._scene = None
         self.clock = StepClock()
+        self._byes = self._bye_publishers()
+
+    def _bye_publishers(self) -> list:
+        """The publishers of this service's last message on each session (keys.BYE), declared
+        now so that the sessions know the recorder's subscriptions long before the end. None
+        over a user's router (one session; its QoS lanes may reorder what it carries) and for
+        the recorder itself."""
+        if self.bulk is self.session or self.component == "recorder":
+            return []
+        return [s.declare_publisher(keys.key(self.run_id, self.component, t),
+                                    congestion_control=zenoh.CongestionControl.DROP,
+                                    reliability=zenoh.Reliability.RELIABLE)
+                for s, t in ((self.session, keys.BYE_LOW), (self.bulk, keys.BYE))]
+
+    def say_bye(self) -> None:
+        """The last put on each session (services/cosim/recorder.py waits for them)."""
+        byes, self._byes = self._byes, []
+        until = time.monotonic() + BYE_MATCH_S
+        for pub in byes:
+            try:  # (a client sends only what it knows a subscriber for: it knows by now)
+                while not pub.matching_status.matching and time.monotonic() < until:
+                    time.sleep(0.001)
+                pub.put(b"")
+            except Exception:  # a session already gone: the recorder waits out its grace
+                pass
 
     def announce(self):
         """Declare the liveliness token: the launcher starts the run when all are up. Call it
@@ -235,6 +261,7 @@ class Participant:
 
     def close(self):
         self._closing.set()
+        self.say_bye()  # after every other put of this process
         for close in ((self._token.undeclare if self._token is not None else None),
                       (self.bulk.close if self.bulk is not self.session else None),
                       self.session.close):

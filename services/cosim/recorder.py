@@ -25,6 +25,8 @@ DRAIN_EVERY_S = 0.05    # how often the recorder writes what has come
 POLL_S = 0.002          # the nap of the final drain's reads when nothing is waiting
 QUEUE_MESSAGES = 8192   # messages Zenoh holds for the recorder before it holds the senders back
 READY_WAIT_S = 30.0     # how long the recorder waits for the router to know its subscriptions
+GRACE_S = 0.5           # after the stop: how long messages in flight may take, unless every
+                        # service has said its last on each of its sessions (keys.BYE) before
 
 
 def _times(msg, epoch_ns: int, step=None):
@@ -92,6 +94,10 @@ def subscribe(part) -> list:
     low = keys.lowlatency_topics(part.scene())
     subs = [sub(part.session if t in low else part.bulk, keys.key(part.run_id, *t))
             for t in sorted(keys.recorded_topics())]
+    # each service's last message, on the session it came by (never both: the router would
+    # send one of them across the other link, out of order with that service's messages)
+    subs += [sub(part.session, keys.key(part.run_id, "*", keys.BYE_LOW)),
+             sub(part.bulk, keys.key(part.run_id, "*", keys.BYE))]
     ready = keys.key(part.run_id, "recorder", "ready")
     echo = part.session.declare_subscriber(ready, zenoh.handlers.FifoChannel(64))
     probe = part.bulk.declare_publisher(ready)
@@ -127,6 +133,7 @@ def main(config: dict) -> int:
         part.close()
         return 1
     epoch = int(config.get("epoch_ns", time.time_ns()))
+    ended = ["before the stop"]  # how the drain after the stop ended (the log line at exit)
     bad = []
     # after each flush: the newest step the log holds every message before, so the launcher
     # commits only checkpoints the log covers (a resume must not leave a hole between the
@@ -145,6 +152,11 @@ def main(config: dict) -> int:
     streams = {"low": -1, "sph": -1}
     safe = [-1]  # the newest step covered, as of the last time every channel was empty
     own = keys.key(part.run_id, "recorder", "flushed")
+    # the byes to wait for after the stop: each stepping service's, on both of its sessions
+    # (one session, over a user's router: none; the grace is waited out)
+    byes_due = ({keys.key(part.run_id, c, t) for c in config.get("services", ())
+                 for t in (keys.BYE, keys.BYE_LOW)} if two else set())
+    byes = set()
 
     def covered() -> int:
         if not two:
@@ -156,6 +168,9 @@ def main(config: dict) -> int:
     def write(sample) -> None:
         k = str(sample.key_expr)
         if k == own:
+            return
+        if k.endswith((f"/{keys.BYE}", f"/{keys.BYE_LOW}")):
+            byes.add(k)
             return
         cls = keys.message_class(k)
         if cls is None:
@@ -225,10 +240,15 @@ def main(config: dict) -> int:
                 flushed.put(schemas.encode(schemas.Progress(step=max(safe[0], 0),
                                                             frames=newest[1])))
                 last_flush = time.monotonic()
-        # grace for messages still in flight, then everything queued
-        end = time.monotonic() + 0.5
-        while drain(0.05) or time.monotonic() < end:
+        # messages still in flight: until every service's bye has come (then all it sent has:
+        # each link is in order), else for the grace; then everything queued
+        end = time.monotonic() + GRACE_S
+        while not (byes_due and byes_due <= byes):
+            if not drain(0.05) and time.monotonic() >= end:
+                break
+        while drain(0.0):
             pass
+        ended[0] = "byes" if byes_due and byes_due <= byes else "grace"
         return 0
     finally:
         try:
@@ -239,6 +259,6 @@ def main(config: dict) -> int:
             sub.undeclare()
         if bad:
             print(f"recorder: {len(bad)} undecodable message(s), first: {bad[0]}", file=sys.stderr)
-        print(json.dumps({"recorded": log.counts}), file=sys.stderr)
+        print(json.dumps({"recorded": log.counts, "ended": ended[0]}), file=sys.stderr)
         report_cpu(part)
         part.close()
