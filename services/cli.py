@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from rotor import RotorModelError
-from sph_engine.solver import StabilityError
+from sph_engine.errors import StabilityError
 
 from .scene import SceneError, builtin_scenes, describe, load_scene, scene_to_dict, to_toml
 

@@ -67,9 +67,9 @@ def _positive_definite(inertia, key="inertia"):
 
 
 def pitch_quaternion(deg: float, dim: int = 3) -> np.ndarray:
-    """Attitude (w, x, y, z) of an initial nose-up pitch (rigid_body.quaternion.pitch_quaternion:
+    """Attitude (w, x, y, z) of an initial nose-up pitch (rigid_body.rotation.pitch_quaternion:
     nose-up is a positive rotation about +y; a 2D angle is minus that)."""
-    from rigid_body.quaternion import pitch_quaternion as q  # imported on use: no numba here
+    from rigid_body.rotation import pitch_quaternion as q  # numpy: no numba here
     return q(deg, dim)
 
 
@@ -77,7 +77,7 @@ def pitch_rotation(deg: float, dim: int) -> np.ndarray:
     """The (dim, dim) rotation of that pitch (2D: the (x, z) block)."""
     # numpy, not scipy's Rotation: scipy.spatial takes 0.5 s to import, and every process of
     # a run reads the scene
-    from rigid_body.quaternion import matrix
+    from rigid_body.rotation import matrix
     r = matrix(pitch_quaternion(deg, dim))
     return r if dim == 3 else np.ascontiguousarray(r[np.ix_([0, 2], [0, 2])])
 

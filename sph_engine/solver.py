@@ -21,6 +21,7 @@ from .diagnostics import surface_near
 from . import shifting, sps
 from .interaction import (P_ALPHA_K, P_INV_H, P_SPS_BLIN, P_SPS_SMAG2, P_SUPPORT2, CellList, PairFields, PairRates, Scheme,
                           make_prm)
+from .errors import StabilityError  # noqa: F401 (raised here; its home is numba-free)
 from .kinds import FLUID, WALL, kind_name
 from .pairs import make_pairs
 from .neighbours import (Grid, NeighbourList, cell_index, counting_sort, gather, gather_particles,
@@ -43,10 +44,6 @@ def scheme_of(opts: SPHOptions) -> Scheme:
                   reach=opts.reach, mdbc=opts.ghost_boundary,
                   correction=KERNEL_CORRECTIONS[opts.kernel_correction],
                   shifting=opts.shifting != "none", pair_once=opts.pair_once)
-
-
-class StabilityError(RuntimeError):
-    """The run became unphysical; the message names step, time, particle and likely cause."""
 
 
 class Work(NamedTuple):

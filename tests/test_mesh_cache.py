@@ -193,3 +193,18 @@ def test_the_services_of_a_mesh_body_scene_do_not_import_trimesh_or_scipy(tmp_pa
         assert out.returncode == 0, out.stderr
     assert outs[0].stdout.strip() != "[]"  # the first checked the mesh, with trimesh
     assert outs[1].stdout.strip() == "[]", outs[1].stdout
+
+
+def test_the_launcher_and_recorder_read_a_scene_without_numba(tmp_path):
+    """The launcher (the `ditch` command) and the recorder only read the scene: with the mesh
+    cache warm that imports neither numba (0.2-0.3 s) nor trimesh nor scipy.spatial."""
+    code = ("import sys; import services.cli; from services.scene import load_scene; "
+            "load_scene('heli-drop-calm'); load_scene('cube-drop-2d'); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'trimesh') "
+            "or m.startswith('scipy.spatial')))")
+    env = {"DITCH_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    for i in range(2):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             timeout=120, cwd=str(ROOT), env=env)
+        assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout

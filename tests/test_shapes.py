@@ -416,7 +416,7 @@ def test_a_thin_wedge_keeps_its_wall_thickness_where_rings_collapse():
 @pytest.mark.parametrize("deg", [0.0, 7.5, -12.5, 30.0, 90.0, 179.0])
 def test_pitch_rotation_is_scipys_rotation_about_y(deg):
     """The start pitch's matrix (numpy, from the quaternion): in 3D a rotation of +deg about
-    +y, in 2D the (x, z) block of that by -deg (rigid_body.quaternion.pitch_quaternion's
+    +y, in 2D the (x, z) block of that by -deg (rigid_body.rotation.pitch_quaternion's
     convention), against scipy's Rotation as the independent reference."""
     from scipy.spatial.transform import Rotation
 

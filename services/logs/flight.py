@@ -6,6 +6,7 @@ fuselage touched the water (the contact the rotor service logged on rotor/state)
 import numpy as np
 
 import rigid_body
+from rigid_body.rotation import matrix
 from rotor.controller import hold_errors
 
 from .read import LogError, by_topic, records, scene_of
@@ -36,7 +37,7 @@ def _body_rate(m):
     """The body-frame angular velocity of a BodyState message (it carries the world one)."""
     q = np.array([m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z])
     w = np.array([m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z])
-    return rigid_body.quaternion.to_matrix(q).T @ w
+    return matrix(q).T @ w
 
 
 if __name__ == "__main__":  # python -m services.logs.flight RUN.mcap
