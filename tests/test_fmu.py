@@ -113,10 +113,10 @@ def test_broken_fmus_are_named(fmu, tmp_path):
         check_rotor_state(make_model(f"fmu:{nosave}", MAP), "nosave")
 
 
-def ditch(*args, cwd=None):
+def ditch(*args, cwd=None, **env):
     return subprocess.run([sys.executable, "-m", "services.cli", *args], capture_output=True,
                           text=True, timeout=600, cwd=cwd,
-                          env=dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1])))
+                          env=dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1]), **env))
 
 
 def test_fmu_rotor_live_over_the_stack_and_in_replay(fmu, tmp_path):
@@ -129,9 +129,15 @@ def test_fmu_rotor_live_over_the_stack_and_in_replay(fmu, tmp_path):
     scene.write_text(src + f'\n[rotor]\nmodel = "fmu:{rel}"\n'
                      'inputs = { weight = "weight", hub_height = "hub_height" }\n'
                      'outputs = { thrust = "thrust" }\nstart = { fraction = 0.5, tau = 0.02 }\n')
-    r = ditch("run", str(scene), "--dp", "0.1", "--end", "0.1", "--out", str(tmp_path / "out"))
+    tmp = tmp_path / "tmp"  # where fmpy extracts the FMU
+    tmp.mkdir()
+    r = ditch("run", str(scene), "--dp", "0.1", "--end", "0.1", "--out", str(tmp_path / "out"),
+              TMPDIR=str(tmp))
     assert r.returncode == 0, r.stderr
     assert "recorder, sph, body, rotor" in r.stdout
+    # the rotor service freed the FMU and removed what it extracted (it skips the interpreter's
+    # teardown as it exits, services/cosim/worker.py, not that)
+    assert list(tmp.iterdir()) == []
     # half the weight from the start (the lag starts at its target): the fall is at g/2
     log = half_weight_fall_log(r.stdout)
     r = ditch("replay", log, "--rotor", f"fmu:{os.path.relpath(fmu, tmp_path)}", "--out",

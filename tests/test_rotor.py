@@ -84,14 +84,26 @@ def test_scene_rotor_errors_name_the_table():
 
 
 PLUGIN = '''
+import atexit
+import os
+import sys
+
 import numpy as np
 
 
+def _goodbye(path):
+    with open(path, "a") as f:
+        f.write(" ".join(os.path.basename(a) for a in sys.argv) + "\\n")
+
+
 class HalfLift:
-    """A third-party rotor model: half the weight, straight up."""
+    """A third-party rotor model: half the weight, straight up. It tidies up at exit (to the
+    file DITCH_TEST_ATEXIT names, when set)."""
 
     def initialise(self, params):
         self.gain = float(params.get("gain", 0.5))
+        if os.environ.get("DITCH_TEST_ATEXIT"):
+            atexit.register(_goodbye, os.environ["DITCH_TEST_ATEXIT"])
 
     def step(self, t, dt, state, env):
         return np.array([0.0, 0.0, self.gain * env.weight]), np.zeros(3)
@@ -133,10 +145,15 @@ def test_plugin_is_listed_and_used_by_run(plugin_env, tmp_path):
     src = open(os.path.join(os.path.dirname(__file__), "..", "services", "scene", "scenes", "cube-drop-2d.toml")).read()
     scene = tmp_path / "plugin.toml"
     scene.write_text(src + '\n[rotor]\nmodel = "half-lift"\ngain = 0.5\n')
-    r = ditch(plugin_env, "run", str(scene), "--dp", "0.1", "--end", "0.1", "--out", str(tmp_path))
+    marks = tmp_path / "atexit.txt"
+    r = ditch(dict(plugin_env, DITCH_TEST_ATEXIT=str(marks)), "run", str(scene), "--dp", "0.1",
+              "--end", "0.1", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "recorder, sph, body, rotor" in r.stdout
     log = half_weight_fall_log(r.stdout)  # half the weight carried: a fall at g/2
+    # the plugin's at-exit work ran in the rotor service too (which skips the interpreter's
+    # teardown, services/cosim/worker.py, but not that)
+    assert "worker.py rotor -" in marks.read_text().splitlines(), marks.read_text()
     # and the same plugin drives a replay of that log
     r = ditch(plugin_env, "replay", log, "--rotor", "half-lift", "--param", "gain=0.5", "--out",
               str(tmp_path / "replayed.mcap"))

@@ -59,4 +59,14 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    # Out without the interpreter's teardown: by now the sessions are closed, the log and any
+    # checkpoint written and closed, the threads done; what is left is freeing numba's LLVM,
+    # OpenMP's and Zenoh's runtimes, 0.5 s of the SPH's exit (the whole stop of every run waited
+    # on it). The at-exit work still runs (weakref finalizers, a rotor plugin's own handlers:
+    # tests/test_rotor.py), then the two streams the launcher keeps as the service's log.
+    import atexit
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
