@@ -30,6 +30,9 @@ import numpy as np
 from .mesh_particles import UNITS, MeshError, load_mesh
 
 FORMAT = 1  # raise when what an entry holds or means changes
+# formats whose file is the whole mesh (a .gltf may read buffers from other files, which the key
+# would not cover: such meshes are checked every time)
+WHOLE = (".stl", ".ply", ".obj", ".off", ".glb")
 
 
 class CheckedMesh(NamedTuple):
@@ -42,24 +45,34 @@ class CheckedMesh(NamedTuple):
     repaired: str               # what the check repaired ("" for nothing)
 
 
-def cache_dir() -> Path:
+def cache_dir():
+    """The cache folder, or None (no home directory to be found: no cache)."""
     root = os.environ.get("DITCH_CACHE_DIR")
     if root:
         return Path(root) / "meshes"
     try:
         base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    except RuntimeError:  # no home directory to be found
-        base = Path(tempfile.gettempdir())
+    except RuntimeError:
+        return None
     return base / "ditchsim" / "meshes"
 
 
-def _key(data: bytes, units: str, repair: bool) -> str:
+_CHECK = []  # the digest of the checking code, once per process
+
+
+def _key(data: bytes, suffix: str, units: str, repair: bool) -> str:
+    """What decides a check's result: the file's bytes and kind (trimesh reads by the suffix),
+    the options, the code that checks (mesh_particles.py, as jit_cache does for numba's) and
+    the trimesh that reads."""
+    if not _CHECK:
+        from . import mesh_particles
+        _CHECK.append(hashlib.sha256(Path(mesh_particles.__file__).read_bytes()).hexdigest())
     try:
         version = metadata.version("trimesh")
     except metadata.PackageNotFoundError:
         version = "?"
     h = hashlib.sha256(data)
-    h.update(f"\0{units}\0{int(bool(repair))}\0{FORMAT}\0{version}".encode())
+    h.update(f"\0{suffix}\0{units}\0{int(bool(repair))}\0{FORMAT}\0{version}\0{_CHECK[0]}".encode())
     return h.hexdigest()
 
 
@@ -118,7 +131,11 @@ def checked_mesh(path, units: str = "m", name: str = "", repair: bool = False):
     except OSError:  # load_mesh names what is wrong (no such file, not readable)
         mesh, repaired = load_mesh(p, units, name=name, repair=repair)
         return _of(mesh, repaired), mesh
-    entry = cache_dir() / f"{_key(data, units, repair)}.npz"
+    folder, suffix = cache_dir(), p.suffix.lower()
+    if folder is None or suffix not in WHOLE:
+        mesh, repaired = load_mesh(p, units, name=name, repair=repair)
+        return _of(mesh, repaired), mesh
+    entry = folder / f"{_key(data, suffix, units, repair)}.npz"
     m = _read(entry)
     if m is not None:
         return m, None

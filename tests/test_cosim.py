@@ -13,7 +13,7 @@ import pytest
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from services.cosim.launcher import launch
+from services.cosim.launcher import launch, lowlatency
 from services.scene import SceneError, load_scene
 from services.assemble.run import build_run
 from sph_engine.solver import advance
@@ -64,6 +64,7 @@ def test_end_to_end_every_step_once_in_order(tmp_path, monkeypatch, low):
     # after the stop the recorder waited for each service's last message on both of its
     # sessions, not its whole grace; over one ordinary session it waits the grace out
     assert ended(res) == ("byes" if low == "1" else "grace")
+    assert [m.command for _, _, m in topic(log, "/launcher/control")][-1] == "stop"
 
 
 def ended(res) -> str:
@@ -107,7 +108,7 @@ def test_rotor_runs_only_when_the_scene_has_one(tmp_path):
     assert z == pytest.approx(2.25 - 0.25 * 9.81 * t * t, abs=1e-9)
     log, _ = read_log(res.log)
     assert all(m.source == "rotor" for _, _, m in topic(log, "/rotor/loads"))
-    assert ended(res) == "byes"  # the rotor's too
+    assert ended(res) == ("byes" if lowlatency() else "grace")  # the rotor's bye too
     # where a step's time goes: each process's CPU per step, in the summary
     cpu = [line for line in res.message.splitlines() if line.startswith("cpu/step")]
     assert len(cpu) == 1, res.message

@@ -161,7 +161,8 @@ def test_a_services_bye_comes_after_everything_it_sent_on_that_session():
     launcher's router carries its messages in order, so a service's bye on its ordinary session
     reaches the recorder's ordinary session after the particle frames it sent before it, and its
     low-latency bye its low-latency one after its step messages (the arrival order, as the
-    recorder's session hears them; its FIFO channels keep it)."""
+    recorder's session hears them; its FIFO channels keep it), frames still in the service's
+    queue when it closes included."""
     where = transport.endpoint(transport.free_port())
     router = zenoh.open(transport.config(listen=[where], mode="router", lowlatency=True))
     rec = Participant({"run_id": "r", "component": "recorder", "connect": where, "lowlatency": True})
@@ -173,16 +174,19 @@ def test_a_services_bye_comes_after_everything_it_sent_on_that_session():
     subs += [rec.bulk.declare_subscriber(k, lambda s: heard["ordinary"].append(str(s.key_expr)))
              for k in (keys.key("r", "sph", "particles"), keys.key("r", "*", keys.BYE))]
     try:
-        frames, loads = sph.bulk_publisher("particles"), sph.publisher("loads")
+        frames, loads = sph.frame_queue("particles"), sph.publisher("loads")
+        sph.started.set()  # (as the launcher's start would)
         time.sleep(0.3)
-        n = 12
+        n = 8  # what the queue holds (bulk.FrameQueue drops past its capacity, and counts it)
         for _ in range(n):
-            frames.put(b"f" * BIG)
+            frames.put(b"f" * BIG)  # queued (its thread sends them)
             loads.put(b"l" * 100)
-        sph.say_bye()
+        # the work ends with frames still queued (a stop mid-run): closing sends them first
+        sph.close()
         until = time.monotonic() + 20.0
         while sum(len(v) for v in heard.values()) < 2 * n + 2 and time.monotonic() < until:
             time.sleep(0.01)
+        assert frames.dropped == 0
         assert heard["ordinary"] == ["ditch/r/sph/particles"] * n + ["ditch/r/sph/bye"]
         assert heard["low"] == ["ditch/r/sph/loads"] * n + ["ditch/r/sph/bye_low"]
     finally:

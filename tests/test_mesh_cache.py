@@ -57,10 +57,29 @@ def test_a_second_read_comes_from_the_cache_and_equals_the_check(cache, tmp_path
     other, made = mesh_cache.checked_mesh(g, "mm")
     assert made is not None and other.volume == pytest.approx(2 * first.volume)
     assert len(list(cache.glob("*.npz"))) == 4
-    # the same bytes under another name: the entry is the content's
-    h = tmp_path / "copy.stl"
+    # the same bytes under another name: the entry is the content's (the suffix's case aside)
+    h = tmp_path / "copy.STL"
     h.write_bytes(f.read_bytes())
     assert mesh_cache.checked_mesh(h, "mm")[1] is None
+    # another checking code (mesh_particles.py edited): not the same entry
+    mesh_cache._CHECK[:] = ["another load_mesh"]
+    try:
+        assert mesh_cache.checked_mesh(f, "mm")[1] is not None
+    finally:
+        mesh_cache._CHECK.clear()
+
+
+def test_a_mesh_in_several_files_is_checked_every_time(cache, tmp_path):
+    """A .gltf may keep its buffers in files of their own, which the key would not cover."""
+    parts = trimesh.creation.box(extents=(0.4, 0.2, 0.1)).export(file_type="gltf")
+    for name, data in parts.items():
+        (tmp_path / name).write_bytes(data)
+    gltf = next(tmp_path / n for n in parts if n.endswith(".gltf"))
+    assert len(parts) > 1  # the buffer is a file apart
+    for _ in range(2):
+        m, made = mesh_cache.checked_mesh(gltf)
+        assert made is not None and m.volume == pytest.approx(0.008)
+    assert not cache.exists() or not list(cache.glob("*.npz"))
 
 
 def test_a_damaged_entry_is_checked_afresh_and_rewritten(cache, tmp_path):

@@ -12,7 +12,6 @@ from ..assemble import checkpoint
 from ..assemble.bodies import accelerometer_points, kinematics_of, rigid_body_of
 from ..assemble.link import angular_velocity_world, body_loads, gravity_3d, with_airframe
 from . import keys
-from .bulk import FrameQueue
 from .participant import serve
 
 
@@ -109,7 +108,7 @@ def _work(part) -> None:
         state = kin.initial()
     g3 = gravity_3d(scene.sph.gravity, scene.dim)
     pub = part.publisher("state")
-    frames = FrameQueue(part.bulk_publisher("frame"))
+    frames = part.frame_queue("frame")
     scene_pub = part.once_publisher("scene")
     sph_in = part.inbox("sph", "loads")
     rotor_in = part.inbox("rotor", "loads") if scene.rotor else None

@@ -19,6 +19,8 @@ from . import keys, transport
 WAKE = b"wake"       # the attachment of the watchdog's own message to a waiting inbox
 WATCH_EVERY_S = 0.2  # how often the watchdog looks at the waiting inboxes
 BYE_MATCH_S = 0.5    # how long a closing service waits for its byes' subscriber (the recorder)
+FRAMES_CLOSE_S = 3.0  # how long a closing service sends what its frame queues still hold
+                      # (under the launcher's 5 s for a stop)
 MATCH_WAIT_S = 5.0   # how long a first put on the ordinary session waits for a subscriber
 
 
@@ -145,6 +147,7 @@ class Participant:
         self._token = None
         self._scene = None
         self.clock = StepClock()
+        self._frame_queues = []
         self._byes = self._bye_publishers()
 
     def _bye_publishers(self) -> list:
@@ -154,17 +157,21 @@ class Participant:
         the recorder itself."""
         if self.bulk is self.session or self.component == "recorder":
             return []
+        # BLOCK: behind frames still going out it waits its turn, never dropped (a stuck link
+        # holds the close back until the launcher's stop deadline, which then kills it)
         return [s.declare_publisher(keys.key(self.run_id, self.component, t),
-                                    congestion_control=zenoh.CongestionControl.DROP,
+                                    congestion_control=zenoh.CongestionControl.BLOCK,
                                     reliability=zenoh.Reliability.RELIABLE)
                 for s, t in ((self.session, keys.BYE_LOW), (self.bulk, keys.BYE))]
 
     def say_bye(self) -> None:
         """The last put on each session (services/cosim/recorder.py waits for them)."""
         byes, self._byes = self._byes, []
-        until = time.monotonic() + BYE_MATCH_S
+        # (a client sends only what it knows a subscriber for: after the start it knows; a
+        # service that fails before the start has nobody waiting for its bye)
+        until = time.monotonic() + (BYE_MATCH_S if self.started.is_set() else 0.0)
         for pub in byes:
-            try:  # (a client sends only what it knows a subscriber for: it knows by now)
+            try:
                 while not pub.matching_status.matching and time.monotonic() < until:
                     time.sleep(0.001)
                 pub.put(b"")
@@ -259,8 +266,18 @@ class Participant:
         pub = keys.once_publisher(self.bulk, keys.key(self.run_id, self.component, topic))
         return pub if self.bulk is self.session else Matched(pub)
 
+    def frame_queue(self, topic: str):
+        """A bulk.FrameQueue on this component's `topic` (bulk_publisher): close() sends what it
+        still holds before the byes, however the work ended."""
+        from .bulk import FrameQueue
+        q = FrameQueue(self.bulk_publisher(topic))
+        self._frame_queues.append(q)
+        return q
+
     def close(self):
         self._closing.set()
+        for q in self._frame_queues:  # a stop or abort mid-run leaves frames queued
+            q.close(FRAMES_CLOSE_S)
         self.say_bye()  # after every other put of this process
         for close in ((self._token.undeclare if self._token is not None else None),
                       (self.bulk.close if self.bulk is not self.session else None),

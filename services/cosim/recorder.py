@@ -157,6 +157,10 @@ def main(config: dict) -> int:
     byes_due = ({keys.key(part.run_id, c, t) for c in config.get("services", ())
                  for t in (keys.BYE, keys.BYE_LOW)} if two else set())
     byes = set()
+    # the launcher's stop, as the log records it: it comes on the ordinary link (the recorder
+    # hears it first on its low-latency one), and no bye covers the launcher's own messages
+    control = keys.key(part.run_id, "launcher", "control")
+    stop_logged = [False]
 
     def covered() -> int:
         if not two:
@@ -183,6 +187,8 @@ def main(config: dict) -> int:
             return
         lt, seq = _times(msg, epoch, keys.attachment_step(sample.attachment))
         log.write(k, data, lt, seq, cls)
+        if k == control and msg.command in ("stop", "abort"):
+            stop_logged[0] = True
         newest[0] = max(newest[0], seq)
         if k in low:
             streams["low"] = max(streams["low"], seq)
@@ -242,13 +248,15 @@ def main(config: dict) -> int:
                 last_flush = time.monotonic()
         # messages still in flight: until every service's bye has come (then all it sent has:
         # each link is in order), else for the grace; then everything queued
+        def all_in():
+            return bool(byes_due) and byes_due <= byes and stop_logged[0]
         end = time.monotonic() + GRACE_S
-        while not (byes_due and byes_due <= byes):
+        while not all_in():
             if not drain(0.05) and time.monotonic() >= end:
                 break
         while drain(0.0):
             pass
-        ended[0] = "byes" if byes_due and byes_due <= byes else "grace"
+        ended[0] = "byes" if all_in() else "grace"
         return 0
     finally:
         try:

@@ -18,7 +18,6 @@ from ..assemble.link import hub_probe, pose_from, wrench_to_3d
 from ..assemble.rotor import rotor_probe
 from ..assemble.run import build_run
 from . import keys
-from .bulk import FrameQueue
 from .participant import serve
 
 
@@ -165,7 +164,7 @@ def _report_error(part, e) -> None:
 def _work(part) -> None:
     scene = part.scene()
     progress_pub = part.publisher("progress")
-    frames = FrameQueue(part.bulk_publisher("particles"))
+    frames = part.frame_queue("particles")
     inbox = part.inbox("body", "state") if scene.bodies else None
     loads_pub = part.publisher("loads") if scene.bodies else None
     surface_pub = part.publisher("surface") if scene.rotor else None

@@ -63,10 +63,20 @@ if __name__ == "__main__":
     # Out without the interpreter's teardown: by now the sessions are closed, the log and any
     # checkpoint written and closed, the threads done; what is left is freeing numba's LLVM,
     # OpenMP's and Zenoh's runtimes, 0.5 s of the SPH's exit (the whole stop of every run waited
-    # on it). The at-exit work still runs (weakref finalizers, a rotor plugin's own handlers:
-    # tests/test_rotor.py), then the two streams the launcher keeps as the service's log.
+    # on it). What the interpreter's exit does first still happens: the threads that are not
+    # daemons joined (a plugin's), the at-exit work (weakref finalizers, a rotor plugin's own
+    # handlers: tests/test_rotor.py), then the streams the launcher keeps as the service's log,
+    # Python's and C's (an FMU's printf).
     import atexit
+    import threading
+    for t in threading.enumerate():
+        if t is not threading.main_thread() and not t.daemon:
+            t.join()
     atexit._run_exitfuncs()
     sys.stdout.flush()
     sys.stderr.flush()
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
     os._exit(code)
