@@ -32,8 +32,8 @@ LIMITS = {"collective_range": 15.0, "cyclic_range": 12.0}  # |increment| [deg]
 
 def attitude(q, omega_world, forward=(1.0, 0.0, 0.0), up=(0.0, 0.0, 1.0)):
     """(pitch, roll, pitch rate, roll rate) [rad, rad/s] of a body-to-world quaternion."""
-    from rigid_body import quaternion as quat
-    rot = quat.to_matrix(np.asarray(q, float))
+    from rigid_body.rotation import matrix  # numpy: no numba in a rotor's process
+    rot = matrix(np.asarray(q, float))
     f, u = rot @ np.asarray(forward, float), rot @ np.asarray(up, float)
     right = np.cross(f, u)
     pitch = math.asin(max(-1.0, min(1.0, f[2])))
@@ -161,7 +161,7 @@ def hold_errors(params: dict, ts, states, window=1.0) -> dict:
     """Max |error| of pitch, roll [deg] and descent rate [m/s] against the targets a controller
     of these params takes (from the first state where not given) over the last `window` seconds
     of (ts, states) (rigid_body.BodyState), and their means."""
-    from rigid_body import quaternion as quat
+    from rigid_body.rotation import matrix  # numpy: no numba in a rotor's process
     ctl = Controller()
     ctl.initialise(dict(params))
     ctl.start(states[0])
@@ -171,7 +171,7 @@ def hold_errors(params: dict, ts, states, window=1.0) -> dict:
         raise ValueError("no body states in the window")
     rows = []
     for s in (st for st, keep in zip(states, sel) if keep):
-        w = quat.to_matrix(s.q) @ s.omega
+        w = matrix(s.q) @ s.omega
         pitch, roll, _, _ = attitude(s.q, w, ctl.forward, ctl.up)
         rows.append((math.degrees(pitch - ctl.target[0]), math.degrees(roll - ctl.target[1]),
                      -s.v[2] - ctl.target[2]))

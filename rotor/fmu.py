@@ -225,9 +225,9 @@ class FmuRotor:
                for key, vs in self.outputs.items()}
         if "force" in out:
             return out["force"], out.get("moment", np.zeros(3))
-        from rigid_body import quaternion as quat
+        from rigid_body.rotation import matrix  # numpy: no numba in a rotor's process
         _, q, _, _ = state_arrays(state)
-        rot = quat.to_matrix(np.asarray(q, float))
+        rot = matrix(np.asarray(q, float))
         shaft = rot[:, 2]
         force = float(out["thrust"][0]) * shaft
         moment = np.cross(rot @ np.asarray(env.hub, float), force)
@@ -285,9 +285,9 @@ def _free(fmu, unzipdir):
 
 def _quantities(t, state, env) -> dict:
     """The values QUANTITIES names, at this state."""
-    from rigid_body import quaternion as quat
+    from rigid_body.rotation import matrix  # numpy: no numba in a rotor's process
     x, q, v, w = (np.asarray(a, float) for a in state_arrays(state))
-    rot = quat.to_matrix(q)
+    rot = matrix(q)
     vb, wb = rot.T @ v, rot.T @ w
     roll = math.atan2(rot[2, 1], rot[2, 2])
     pitch = -math.asin(max(-1.0, min(1.0, rot[2, 0])))

@@ -46,8 +46,8 @@ def state_arrays(s):
         p, o, v, w = s.position, s.orientation, s.velocity, s.angular_velocity
         return (np.array([p.x, p.y, p.z]), np.array([o.w, o.x, o.y, o.z]),
                 np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z]))
-    from rigid_body import quaternion as quat
-    return s.x, s.q, s.v, quat.to_matrix(s.q) @ s.omega
+    from rigid_body.rotation import matrix  # numpy: no numba in a rotor's process
+    return s.x, s.q, s.v, matrix(s.q) @ s.omega
 
 
 def check_params(model: str, params: dict, known: set) -> None:

@@ -153,8 +153,8 @@ class ShaftRotor:
         """Everything the rotor does at this state: the wrench (world, about the CG) and the
         aerodynamic quantities behind it (for logs, plots and tests)."""
         x, q, v, w = state_arrays(state)
-        from rigid_body import quaternion as quat
-        rot = quat.to_matrix(np.asarray(q, float))
+        from rigid_body.rotation import matrix  # numpy: no numba in a rotor's process
+        rot = matrix(np.asarray(q, float))
         hub = rot @ np.asarray(env.hub, float)
         shaft, fwd, right = rot @ self.shaft, rot @ self.forward, rot @ self.right
         omega = self.omega(t, env.contact_time)

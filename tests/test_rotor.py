@@ -176,3 +176,23 @@ def test_module_class_path_needs_no_entry_point(plugin_env, tmp_path):
             "print(m.step(0.0, 0.0, None, Environment(hub_height=1.0, weight=100.0))[0][2])\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=plugin_env)
     assert r.returncode == 0 and float(r.stdout) == 25.0, r.stderr
+
+
+def test_the_rotor_process_loads_no_compiled_code(tmp_path):
+    """The rotor service's set-up and steps are numpy (rigid_body.rotation): its process never
+    pays numba's first load (~0.4 s of CPU, on the first step's critical path). In a fresh
+    interpreter, after the helicopter scene's rotor has run a step with its state: no numba
+    function compiled or loaded from the cache."""
+    code = ("import gc; from services.scene import load_scene; "
+            "from services.assemble.bodies import rigid_body_of; "
+            "from services.assemble.rotor import rotor_of; "
+            "s = load_scene('heli-drop-calm'); body, st = rigid_body_of(s.bodies[0], s.dim); "
+            "w = rotor_of(s, body); w(0.0, st, 0.1, None); w(1e-3, st, 0.1, None); "
+            "from numba.core.dispatcher import Dispatcher; "
+            "print(sorted(d.py_func.__qualname__ for d in gc.get_objects() "
+            "if isinstance(d, Dispatcher) and d.overloads))")
+    root = os.path.join(os.path.dirname(__file__), "..")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         cwd=root, env=dict(os.environ, DITCH_CACHE_DIR=str(tmp_path)))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout

@@ -2,7 +2,7 @@
 in the rotor service and in replay; and where the rotor looks for the water under its hub."""
 import numpy as np
 
-from rigid_body import quaternion as quat
+from rigid_body.rotation import matrix  # numpy: the rotor's process compiles nothing
 
 
 def rotor_of(scene, body):
@@ -67,7 +67,7 @@ class Flight:
     def __call__(self, t, state, level, fluid_force=None):
         from rotor import state_arrays
         x, q, v, w = state_arrays(state)
-        rot = quat.to_matrix(q)
+        rot = matrix(q)
         hub_z = x[2] + (rot @ self.hub)[2]
         if self.contact_time is None and self.watches_contact:
             if fluid_force is not None:
@@ -111,7 +111,7 @@ class Flight:
             raise RotorModelError(f"controller: the trim at the start steps the rotor model, and "
                                   f"{self.name!r} keeps state between steps; set controller.trim = "
                                   f"false (the integrators then start at zero)")
-        rot = quat.to_matrix(q)
+        rot = matrix(q)
         fwd, up = rot @ np.asarray(ctl.forward, float), rot @ np.asarray(ctl.up, float)
         right = np.cross(fwd, up) / np.linalg.norm(np.cross(fwd, up))
         fwd = fwd / np.linalg.norm(fwd)
