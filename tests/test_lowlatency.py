@@ -169,9 +169,15 @@ def test_a_services_bye_comes_after_everything_it_sent_on_that_session():
     sph = Participant({"run_id": "r", "component": "sph", "connect": where, "lowlatency": True})
     rec._scene = sph._scene = SimpleNamespace(bodies=[])
     heard = {"low": [], "ordinary": []}
-    subs = [rec.session.declare_subscriber(k, lambda s: heard["low"].append(str(s.key_expr)))
+
+    def hear(link):  # in the session's network thread, in arrival order, as the recorder's FIFO
+        # channels are filled (a Python callback by default runs in a thread of its own per
+        # subscriber, which would lose the order between them)
+        return zenoh.handlers.Callback(lambda s: heard[link].append(str(s.key_expr)),
+                                       indirect=False)
+    subs = [rec.session.declare_subscriber(k, hear("low"))
             for k in (keys.key("r", "sph", "loads"), keys.key("r", "*", keys.BYE_LOW))]
-    subs += [rec.bulk.declare_subscriber(k, lambda s: heard["ordinary"].append(str(s.key_expr)))
+    subs += [rec.bulk.declare_subscriber(k, hear("ordinary"))
              for k in (keys.key("r", "sph", "particles"), keys.key("r", "*", keys.BYE))]
     try:
         frames, loads = sph.frame_queue("particles"), sph.publisher("loads")
@@ -187,8 +193,8 @@ def test_a_services_bye_comes_after_everything_it_sent_on_that_session():
         while sum(len(v) for v in heard.values()) < 2 * n + 2 and time.monotonic() < until:
             time.sleep(0.01)
         assert frames.dropped == 0
-        assert heard["ordinary"] == ["ditch/r/sph/particles"] * n + ["ditch/r/sph/bye"]
-        assert heard["low"] == ["ditch/r/sph/loads"] * n + ["ditch/r/sph/bye_low"]
+        assert heard["ordinary"] == ["ditch/r/sph/particles"] * n + ["ditch/r/sph/bye"], heard["ordinary"]
+        assert heard["low"] == ["ditch/r/sph/loads"] * n + ["ditch/r/sph/bye_low"], heard["low"]
     finally:
         for sub in subs:
             sub.undeclare()
