@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .mesh_particles import UNITS, MeshError, load_mesh
+from .mesh_particles import load_mesh
 
 FORMAT = 1  # raise when what an entry holds or means changes
 # formats whose file is the whole mesh (a .gltf may read buffers from other files, which the key
@@ -57,7 +57,7 @@ def cache_dir():
     return base / "ditchsim" / "meshes"
 
 
-_CHECK = []  # the digest of the checking code, once per process
+_CHECK = []  # what checks (its code's digest, trimesh's version), found once per process
 
 
 def _key(data: bytes, suffix: str, units: str, repair: bool) -> str:
@@ -66,13 +66,14 @@ def _key(data: bytes, suffix: str, units: str, repair: bool) -> str:
     the trimesh that reads."""
     if not _CHECK:
         from . import mesh_particles
-        _CHECK.append(hashlib.sha256(Path(mesh_particles.__file__).read_bytes()).hexdigest())
-    try:
-        version = metadata.version("trimesh")
-    except metadata.PackageNotFoundError:
-        version = "?"
+        try:
+            version = metadata.version("trimesh")
+        except metadata.PackageNotFoundError:
+            version = "?"
+        code = hashlib.sha256(Path(mesh_particles.__file__).read_bytes()).hexdigest()
+        _CHECK.append(f"{code}\0{version}")
     h = hashlib.sha256(data)
-    h.update(f"\0{suffix}\0{units}\0{int(bool(repair))}\0{FORMAT}\0{version}\0{_CHECK[0]}".encode())
+    h.update(f"\0{suffix}\0{units}\0{int(bool(repair))}\0{FORMAT}\0{_CHECK[0]}".encode())
     return h.hexdigest()
 
 
@@ -122,26 +123,22 @@ def checked_mesh(path, units: str = "m", name: str = "", repair: bool = False):
     """(CheckedMesh, trimesh.Trimesh or None) of a mesh file: from the cache when it holds this
     file's check (then no trimesh object: build one with `to_trimesh` if the geometry is needed),
     else checked by `load_mesh` (the same MeshError for a mesh that cannot be a body) and kept."""
-    name = name or str(path)
-    if units not in UNITS:  # (load_mesh's own message, before the file is read)
-        raise MeshError(f"{name}: unknown units {units!r} (use {', '.join(UNITS)})")
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError:  # load_mesh names what is wrong (no such file, not readable)
-        mesh, repaired = load_mesh(p, units, name=name, repair=repair)
-        return _of(mesh, repaired), mesh
+    entry = None  # where this check is kept: none for a file we cannot read (load_mesh says
+    # why), a format in several files or no cache folder
     folder, suffix = cache_dir(), p.suffix.lower()
-    if folder is None or suffix not in WHOLE:
-        mesh, repaired = load_mesh(p, units, name=name, repair=repair)
-        return _of(mesh, repaired), mesh
-    entry = folder / f"{_key(data, suffix, units, repair)}.npz"
-    m = _read(entry)
+    if folder is not None and suffix in WHOLE:
+        try:
+            entry = folder / f"{_key(p.read_bytes(), suffix, units, repair)}.npz"
+        except OSError:
+            pass
+    m = _read(entry) if entry is not None else None
     if m is not None:
         return m, None
-    mesh, repaired = load_mesh(p, units, name=name, repair=repair)
+    mesh, repaired = load_mesh(p, units, name=name or str(path), repair=repair)
     m = _of(mesh, repaired)
-    _write(entry, m)
+    if entry is not None:
+        _write(entry, m)
     return m, mesh
 
 

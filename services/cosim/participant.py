@@ -172,8 +172,7 @@ class Participant:
         until = time.monotonic() + (BYE_MATCH_S if self.started.is_set() else 0.0)
         for pub in byes:
             try:
-                while not pub.matching_status.matching and time.monotonic() < until:
-                    time.sleep(0.001)
+                wait_matched(pub, until)
                 pub.put(b"")
             except Exception:  # a session already gone: the recorder waits out its grace
                 pass
@@ -289,6 +288,12 @@ class Participant:
                 pass
 
 
+def wait_matched(pub, until: float) -> None:
+    """Until the publisher's session knows of a subscriber, or time.monotonic() passes `until`."""
+    while not pub.matching_status.matching and time.monotonic() < until:
+        time.sleep(0.001)
+
+
 class Matched:
     """A publisher on the ordinary session beside a low-latency one; its first put waits (up to
     MATCH_WAIT_S) until the session knows of a subscriber. A Zenoh client sends only what some
@@ -301,9 +306,7 @@ class Matched:
 
     def put(self, *args, **kwargs):
         if not self.matched:
-            until = time.monotonic() + MATCH_WAIT_S
-            while not self.pub.matching_status.matching and time.monotonic() < until:
-                time.sleep(0.001)
+            wait_matched(self.pub, time.monotonic() + MATCH_WAIT_S)
             self.matched = True
         self.pub.put(*args, **kwargs)
 
